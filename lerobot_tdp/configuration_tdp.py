@@ -1,0 +1,276 @@
+"""Configuration of Tube Diffusion Policy (policy type ``tdp``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.configs.types import FeatureType
+from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
+from lerobot.utils.constants import ACTION, OBS_STR
+
+INFERENCE_MODES = ("tdp", "stream_only", "open_loop_stream", "diffusion_only")
+TACTILE_KEY_PREFIX = f"{OBS_STR}.tactile"
+
+
+@PreTrainedConfig.register_subclass("tdp")
+@dataclass
+class TDPConfig(PreTrainedConfig):
+    """Tube Diffusion Policy (Xue et al., arXiv 2604.23609, 2026).
+
+    One dual-time FiLM U-Net over a single action does two jobs: at each chunk boundary (every
+    ``n_action_steps`` ticks) it denoises N(0, I) in ``num_inference_steps`` DDIM steps into the action;
+    at every other tick it moves that action along a learned, observation-conditioned velocity field that
+    contracts toward the demonstration (the "action tube"). See ``lerobot_tdp/tube.py`` for the math.
+
+    Inputs: ``observation.state`` and/or ``observation.environment_state`` vectors, any number of RGB
+    cameras (``observation.image*``, one ResNet-18 each) and tactile inputs (keys listed in
+    ``tactile_keys``: vectors feed an MLP each, tactile images a ResNet-18 each). Output: ``action``.
+    The boundary tick executes the DDIM sample itself; streaming starts at the next tick.
+    """
+
+    # --- Inputs / outputs -----------------------------------------------------------------------------
+    # Number of observations (current one and the ones before it) the networks are conditioned on.
+    n_obs_steps: int = 2
+    # Prediction horizon H_p: a demonstration chunk of H_p actions spans trajectory time τ ∈ [0, 1], so one
+    # control tick advances τ by 1 / (H_p - 1).
+    horizon: int = 16
+    # Execution horizon H_e: ticks between two diffusion re-initialisations (the chunk length).
+    n_action_steps: int = 8
+    # Feature type → normalisation. ENV is listed so that `observation.environment_state` is normalised too
+    # (LeRobot's DiffusionConfig leaves it raw by default).
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.MEAN_STD,
+            "STATE": NormalizationMode.MIN_MAX,
+            "ENV": NormalizationMode.MIN_MAX,
+            "ACTION": NormalizationMode.MIN_MAX,
+        }
+    )
+
+    # --- Diffusion (DDPM training, DDIM initialisation) --------------------------------------------------
+    # Number of DDPM noise levels K used in training.
+    num_train_timesteps: int = 100
+    # diffusers beta schedule of the DDPM (and of the DDIM sampler derived from it).
+    beta_schedule: str = "squaredcos_cap_v2"
+    # Linear-schedule end points (used only by the "linear"/"scaled_linear" beta schedules).
+    beta_start: float = 0.0001
+    beta_end: float = 0.02
+    # What the denoiser predicts: "epsilon" (the noise) or "sample" (the clean action).
+    prediction_type: str = "epsilon"
+    # Clip the denoised action to ±clip_sample_range at every DDIM step (actions are normalised to [-1, 1]).
+    clip_sample: bool = True
+    clip_sample_range: float = 1.0
+    # DDIM steps at each chunk boundary. The tube corrects what a coarse initialisation leaves, so 2 suffice
+    # (the paper's setting).
+    num_inference_steps: int = 2
+
+    # --- Action tube / streaming ---------------------------------------------------------------------
+    # Contraction gain k of v* = ξ' - k (a - ξ): errors shrink as e^{-kτ}. With one Euler step per tick the
+    # per-tick shrink factor is 1 - k / (H_p - 1); it must stay in (-1, 1), i.e. k < 2 (H_p - 1) · stream_substeps.
+    k: float = 5.0
+    # Tube width σ0 at τ = 0 (normalised action units); σ(τ) = σ0 e^{-kτ}.
+    sigma0: float = 0.1
+    # Weight λ of the streaming loss in L = L_diff + λ L_stream.
+    stream_loss_weight: float = 1.0
+    # Euler sub-steps of the streaming field per control tick. With more than one, training τ is jittered
+    # uniformly inside a tick so the field is learned between ticks too.
+    stream_substeps: int = 1
+    # Multiplier applied to τ before its sinusoidal embedding (τ ∈ [0, 1] would barely move an embedding
+    # designed for integer steps).
+    tau_embed_scale: float = 100.0
+    # Inference mode. "tdp": DDIM at each boundary + streaming with the current observation every tick.
+    # Ablations: "stream_only" (DDIM only at the first tick of an episode; τ still resets every chunk),
+    # "open_loop_stream" (the field sees the chunk-start observation, as in Streaming Flow Policy),
+    # "diffusion_only" (DDIM every tick, no streaming).
+    inference_mode: str = "tdp"
+
+    # --- Network ---------------------------------------------------------------------------------------
+    # Widths of the dual-time U-Net levels (the paper-sized default follows Diffusion Policy's Push-T U-Net).
+    down_dims: tuple[int, ...] = (256, 512, 1024)
+    # Groups of the GroupNorm layers in the U-Net blocks (must divide every width).
+    n_groups: int = 8
+    # Output size of the sinusoidal diffusion-step embedding MLP.
+    diffusion_step_embed_dim: int = 128
+    # Output size of the sinusoidal trajectory-time (τ) embedding MLP.
+    tau_embed_dim: int = 128
+    # FiLM: modulate both scale and bias (True) or bias only (False).
+    use_film_scale_modulation: bool = True
+
+    # --- Vision (RGB cameras and tactile images) ------------------------------------------------------
+    # torchvision ResNet used per camera and per tactile image.
+    vision_backbone: str = "resnet18"
+    # torchvision weights enum name, e.g. "ResNet18_Weights.IMAGENET1K_V1". None: random init (nothing can
+    # be downloaded offline).
+    pretrained_backbone_weights: str | None = None
+    # Replace BatchNorm by GroupNorm in the backbones (only without pretrained weights).
+    use_group_norm: bool = True
+    # Crop (H, W) of camera images: random during training, centred at inference. None: no crop.
+    crop_shape: tuple[int, int] | None = (84, 84)
+    crop_is_random: bool = True
+    # Keypoints of the spatial-softmax pooling; each image gives 2 × this many features.
+    spatial_softmax_num_keypoints: int = 32
+
+    # --- Tactile ---------------------------------------------------------------------------------------
+    # Observation keys that are tactile. None: every input key starting with "observation.tactile".
+    # Vectors go through their own MLP, images (rank 3) through their own ResNet (no weight sharing).
+    tactile_keys: list[str] | None = None
+    # Hidden and output sizes of the tactile-vector MLP.
+    tactile_mlp_hidden_dim: int = 256
+    tactile_feature_dim: int = 64
+
+    # --- Training ----------------------------------------------------------------------------------------
+    # Keep an exponential moving average of the weights and act with it.
+    use_ema: bool = True
+    # EMA warm-up: decay = min(1 - (1 + step)^-ema_power, ema_max_decay) (Diffusion Policy's schedule).
+    ema_power: float = 0.75
+    ema_max_decay: float = 0.9999
+    optimizer_lr: float = 1e-4
+    optimizer_betas: tuple[float, float] = (0.95, 0.999)
+    optimizer_eps: float = 1e-8
+    optimizer_weight_decay: float = 1e-6
+    optimizer_grad_clip_norm: float = 10.0
+    # diffusers LR schedule name and its warm-up.
+    scheduler_name: str = "cosine"
+    scheduler_warmup_steps: int = 500
+
+    def __post_init__(self):
+        super().__post_init__()
+        _check_int(self, "n_obs_steps", minimum=1)
+        _check_int(self, "horizon", minimum=2)
+        _check_int(self, "n_action_steps", minimum=1)
+        if self.n_action_steps > self.horizon:
+            raise ValueError(
+                f"`n_action_steps` must be in [1, horizon={self.horizon}] (a chunk cannot outrun the "
+                f"trajectory time it was trained on), got {self.n_action_steps}."
+            )
+        _check_int(self, "num_train_timesteps", minimum=1)
+        _check_int(self, "num_inference_steps", minimum=1)
+        if self.num_inference_steps > self.num_train_timesteps:
+            raise ValueError(
+                f"`num_inference_steps` must be in [1, num_train_timesteps={self.num_train_timesteps}], "
+                f"got {self.num_inference_steps}."
+            )
+        if self.prediction_type not in ("epsilon", "sample"):
+            raise ValueError(f"`prediction_type` must be 'epsilon' or 'sample', got {self.prediction_type!r}.")
+        for name in ("k", "sigma0", "clip_sample_range", "tau_embed_scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)}.")
+        _check_int(self, "stream_substeps", minimum=1)
+        max_gain = 2 * (self.horizon - 1) * self.stream_substeps
+        if self.k >= max_gain:
+            raise ValueError(
+                f"`k` must be < 2 (horizon - 1) stream_substeps = {max_gain}: larger gains make the Euler "
+                f"streaming step diverge. Got k={self.k}."
+            )
+        if self.stream_loss_weight < 0:
+            raise ValueError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
+        if self.inference_mode not in INFERENCE_MODES:
+            raise ValueError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
+        if len(self.down_dims) == 0 or any(d <= 0 or d % self.n_groups for d in self.down_dims):
+            raise ValueError(
+                f"`down_dims` must be a non-empty list of positive widths divisible by n_groups={self.n_groups}, "
+                f"got {tuple(self.down_dims)}."
+            )
+        for name in ("diffusion_step_embed_dim", "tau_embed_dim", "spatial_softmax_num_keypoints",
+                     "tactile_mlp_hidden_dim", "tactile_feature_dim"):
+            _check_int(self, name, minimum=1)
+        if not self.vision_backbone.startswith("resnet"):
+            raise ValueError(f"`vision_backbone` must be a torchvision ResNet, got {self.vision_backbone!r}.")
+        if self.use_group_norm and self.pretrained_backbone_weights:
+            raise ValueError(
+                "`use_group_norm=True` would discard the BatchNorm statistics of `pretrained_backbone_weights`; "
+                "set one of them off."
+            )
+        if self.crop_shape is not None and (len(self.crop_shape) != 2 or min(self.crop_shape) <= 0):
+            raise ValueError(f"`crop_shape` must be None or two positive integers (H, W), got {self.crop_shape}.")
+        if not 0 <= self.ema_max_decay < 1 or self.ema_power <= 0:
+            raise ValueError(
+                f"`ema_max_decay` must be in [0, 1) and `ema_power` > 0, got {self.ema_max_decay}, {self.ema_power}."
+            )
+
+    # --- Features ------------------------------------------------------------------------------------------
+    @property
+    def tactile_features(self) -> dict:
+        """Input features that are tactile (vectors or images)."""
+        if self.tactile_keys is not None:
+            return {k: self.input_features[k] for k in self.tactile_keys if k in self.input_features}
+        return {k: ft for k, ft in self.input_features.items() if k.startswith(TACTILE_KEY_PREFIX)}
+
+    @property
+    def camera_features(self) -> dict:
+        """RGB camera inputs: visual features that are not tactile."""
+        return {k: ft for k, ft in self.image_features.items() if k not in self.tactile_features}
+
+    @property
+    def vector_features(self) -> dict:
+        """Low-dimensional inputs concatenated as they are: robot state, environment state, other vectors."""
+        return {
+            k: ft
+            for k, ft in self.input_features.items()
+            if ft.type in (FeatureType.STATE, FeatureType.ENV) and k not in self.tactile_features
+        }
+
+    def validate_features(self) -> None:
+        if not self.input_features:
+            raise ValueError("TDP needs at least one observation feature in `input_features`, got none.")
+        if ACTION not in self.output_features:
+            raise ValueError(f"TDP needs an '{ACTION}' output feature, got {list(self.output_features)}.")
+        if len(self.output_features[ACTION].shape) != 1:
+            raise ValueError(f"'{ACTION}' must be a vector, got shape {tuple(self.output_features[ACTION].shape)}.")
+        if self.tactile_keys is not None:
+            missing = [k for k in self.tactile_keys if k not in self.input_features]
+            if missing:
+                raise ValueError(f"`tactile_keys` {missing} are not among the input features {list(self.input_features)}.")
+        for key, ft in self.input_features.items():
+            if ft.type is FeatureType.VISUAL:
+                if len(ft.shape) != 3:
+                    raise ValueError(f"Image feature '{key}' must have shape (C, H, W), got {tuple(ft.shape)}.")
+            elif len(ft.shape) != 1:
+                raise ValueError(f"Vector feature '{key}' must have shape (D,), got {tuple(ft.shape)}.")
+        if self.crop_shape is not None:
+            for key, ft in self.camera_features.items():
+                if self.crop_shape[0] > ft.shape[1] or self.crop_shape[1] > ft.shape[2]:
+                    raise ValueError(
+                        f"`crop_shape` {tuple(self.crop_shape)} must fit inside camera '{key}' of shape {tuple(ft.shape)}."
+                    )
+        if not (self.vector_features or self.camera_features or self.tactile_features):
+            raise ValueError(f"No usable observation feature among {list(self.input_features)}.")
+
+    # --- LeRobot contract ------------------------------------------------------------------------------
+    @property
+    def observation_delta_indices(self) -> list:
+        return list(range(1 - self.n_obs_steps, 1))
+
+    @property
+    def action_delta_indices(self) -> list:
+        # The sample's frame is "now", the tick a streaming pair stands for. The diffusion target is a[now];
+        # the streaming target on the segment that ends at now needs a[now - 1] and a[now] only.
+        return [-1, 0]
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    @property
+    def stream_dtau(self) -> float:
+        """Trajectory time advanced by one control tick."""
+        return 1.0 / (self.horizon - 1)
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            betas=self.optimizer_betas,
+            eps=self.optimizer_eps,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> DiffuserSchedulerConfig:
+        return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
+
+
+def _check_int(config: TDPConfig, name: str, minimum: int) -> None:
+    value = getattr(config, name)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}.")

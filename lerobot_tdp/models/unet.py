@@ -1,0 +1,117 @@
+"""Dual-time conditional U-Net over a single action.
+
+The network ε_θ / v_θ(a, k, τ | o) takes one action ``a`` (B, A), a diffusion step ``k`` and a trajectory
+time ``τ``, each with its own sinusoidal embedding, and FiLM-conditions every residual block on
+[emb(k), emb(τ), obs features]. The time values select the mode (the caller's convention, see
+``modeling_tdp.TDPModel``): denoising with k ∈ {1..K}, τ = 0; streaming with k = 0, τ ∈ [0, 1].
+
+Its structure is Diffusion Policy's ConditionalUnet1D with the temporal axis gone: the input is a single
+action, so linear layers stand where strided convolutions down- and up-sample, and the skip connections
+join blocks of equal width.
+"""
+
+from __future__ import annotations
+
+import torch
+from lerobot.policies.diffusion.modeling_diffusion import DiffusionSinusoidalPosEmb
+from torch import Tensor, nn
+
+
+class FiLMResidualBlock(nn.Module):
+    """Two Linear-GroupNorm-Mish layers with FiLM (scale and bias) from ``cond`` in between, plus a residual."""
+
+    def __init__(self, in_dim: int, out_dim: int, cond_dim: int, n_groups: int, use_film_scale: bool = True):
+        super().__init__()
+        self.out_dim = out_dim
+        self.use_film_scale = use_film_scale
+        self.layer1 = nn.Sequential(nn.Linear(in_dim, out_dim), nn.GroupNorm(n_groups, out_dim), nn.Mish())
+        self.layer2 = nn.Sequential(nn.Linear(out_dim, out_dim), nn.GroupNorm(n_groups, out_dim), nn.Mish())
+        film_dim = 2 * out_dim if use_film_scale else out_dim
+        self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, film_dim))
+        self.residual = nn.Linear(in_dim, out_dim) if in_dim != out_dim else nn.Identity()
+
+    def forward(self, x: Tensor, cond: Tensor) -> Tensor:
+        h = self.layer1(x)  # (B, out)
+        film = self.film(cond)  # (B, 2·out) or (B, out)
+        if self.use_film_scale:
+            scale, bias = film.chunk(2, dim=-1)
+            h = scale * h + bias
+        else:
+            h = h + film
+        return self.layer2(h) + self.residual(x)  # (B, out)
+
+
+def _time_mlp(dim: int) -> nn.Sequential:
+    return nn.Sequential(DiffusionSinusoidalPosEmb(dim), nn.Linear(dim, 4 * dim), nn.Mish(), nn.Linear(4 * dim, dim))
+
+
+class DualTimeConditionalUnet(nn.Module):
+    def __init__(
+        self,
+        action_dim: int,
+        obs_cond_dim: int,
+        down_dims: tuple[int, ...] = (256, 512, 1024),
+        diffusion_step_embed_dim: int = 128,
+        tau_embed_dim: int = 128,
+        tau_embed_scale: float = 100.0,
+        n_groups: int = 8,
+        use_film_scale: bool = True,
+    ):
+        super().__init__()
+        self.tau_embed_scale = tau_embed_scale
+        self.diffusion_step_encoder = _time_mlp(diffusion_step_embed_dim)
+        self.tau_encoder = _time_mlp(tau_embed_dim)
+        cond_dim = diffusion_step_embed_dim + tau_embed_dim + obs_cond_dim
+
+        def block(i: int, o: int) -> FiLMResidualBlock:
+            return FiLMResidualBlock(i, o, cond_dim, n_groups, use_film_scale)
+
+        widths = [action_dim, *down_dims]
+        levels = list(zip(widths[:-1], widths[1:], strict=True))
+        self.down = nn.ModuleList()
+        for i, (w_in, w_out) in enumerate(levels):
+            is_last = i == len(levels) - 1
+            resample = nn.Identity() if is_last else nn.Linear(w_out, w_out)
+            self.down.append(nn.ModuleList([block(w_in, w_out), block(w_out, w_out), resample]))
+        self.mid = nn.ModuleList([block(down_dims[-1], down_dims[-1]), block(down_dims[-1], down_dims[-1])])
+        self.up = nn.ModuleList()
+        for i, (w_in, w_out) in enumerate(reversed(levels[1:])):
+            is_last = i == len(levels) - 2
+            resample = nn.Identity() if is_last else nn.Linear(w_in, w_in)
+            self.up.append(nn.ModuleList([block(2 * w_out, w_in), block(w_in, w_in), resample]))
+        self.final = nn.Sequential(
+            nn.Linear(down_dims[0], down_dims[0]), nn.GroupNorm(n_groups, down_dims[0]), nn.Mish(),
+            nn.Linear(down_dims[0], action_dim),
+        )
+
+    def forward(self, action: Tensor, diffusion_step: Tensor, tau: Tensor, obs_cond: Tensor) -> Tensor:
+        """
+        Args:
+            action: (B, A) noisy action (denoising) or current action (streaming).
+            diffusion_step: (B,) embedded diffusion step; 0 means streaming mode.
+            tau: (B,) trajectory time in [0, 1]; 0 in denoising mode.
+            obs_cond: (B, D) observation features.
+        Returns:
+            (B, A): the predicted noise (or clean action), or the streaming velocity.
+        """
+        cond = torch.cat(
+            [
+                self.diffusion_step_encoder(diffusion_step.to(action.dtype)),  # (B, Ek)
+                self.tau_encoder(tau.to(action.dtype) * self.tau_embed_scale),  # (B, Eτ)
+                obs_cond,  # (B, D)
+            ],
+            dim=-1,
+        )
+        x = action
+        skips = []
+        for res1, res2, downsample in self.down:
+            x = res2(res1(x, cond), cond)
+            skips.append(x)
+            x = downsample(x)
+        for res in self.mid:
+            x = res(x, cond)
+        for res1, res2, upsample in self.up:
+            x = torch.cat([x, skips.pop()], dim=-1)
+            x = res2(res1(x, cond), cond)
+            x = upsample(x)
+        return self.final(x)  # (B, A)

@@ -1,0 +1,72 @@
+import pytest
+from lerobot.configs.types import FeatureType, PolicyFeature
+
+from lerobot_tdp import TDPConfig, TDPPolicy
+
+from .conftest import STATE_FEATURES, TACTILE_FEATURES, small_config
+
+
+def test_defaults_follow_the_paper():
+    cfg = TDPConfig(device="cpu")
+    assert (cfg.n_obs_steps, cfg.horizon, cfg.n_action_steps) == (2, 16, 8)
+    assert (cfg.num_train_timesteps, cfg.beta_schedule, cfg.prediction_type) == (100, "squaredcos_cap_v2", "epsilon")
+    assert cfg.clip_sample and cfg.num_inference_steps == 2
+    assert cfg.type == "tdp"
+    assert cfg.get_optimizer_preset().lr == 1e-4
+    assert cfg.get_scheduler_preset().name == "cosine"
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"n_action_steps": 17}, "n_action_steps"),
+        ({"num_inference_steps": 101}, "num_inference_steps"),
+        ({"num_inference_steps": 0}, "num_inference_steps"),
+        ({"k": 0.0}, "`k` must be > 0"),
+        ({"k": -1.0}, "`k` must be > 0"),
+        ({"sigma0": 0.0}, "`sigma0` must be > 0"),
+        ({"k": 31.0}, "`k` must be < 2"),
+        ({"horizon": 1}, "horizon"),
+        ({"inference_mode": "fast"}, "inference_mode"),
+        ({"prediction_type": "v"}, "prediction_type"),
+        ({"down_dims": (30, 64)}, "down_dims"),
+        ({"stream_substeps": 0}, "stream_substeps"),
+        ({"pretrained_backbone_weights": "ResNet18_Weights.IMAGENET1K_V1"}, "use_group_norm"),
+    ],
+)
+def test_invalid_values_name_the_field(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        TDPConfig(device="cpu", **overrides)
+
+
+def test_no_observation_features_is_rejected():
+    cfg = TDPConfig(device="cpu", input_features={}, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))})
+    with pytest.raises(ValueError, match="at least one observation feature"):
+        cfg.validate_features()
+
+
+def test_image_key_of_wrong_rank_is_rejected():
+    cfg = small_config({"observation.image": PolicyFeature(FeatureType.VISUAL, (96, 96))})
+    with pytest.raises(ValueError, match=r"'observation.image' must have shape \(C, H, W\)"):
+        TDPPolicy(cfg)
+
+
+def test_crop_larger_than_camera_is_rejected():
+    cfg = small_config({"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 24, 24))}, crop_shape=(28, 28))
+    with pytest.raises(ValueError, match="crop_shape"):
+        cfg.validate_features()
+
+
+def test_unknown_tactile_key_is_rejected():
+    cfg = small_config(STATE_FEATURES, tactile_keys=["observation.tactile"])
+    with pytest.raises(ValueError, match="tactile_keys"):
+        cfg.validate_features()
+
+
+def test_feature_groups():
+    cfg = small_config(TACTILE_FEATURES)
+    assert set(cfg.tactile_features) == {"observation.tactile", "observation.tactile_image"}
+    assert set(cfg.camera_features) == {"observation.images.top"}
+    assert set(cfg.vector_features) == {"observation.state"}
+    assert cfg.action_delta_indices == [-1, 0]
+    assert cfg.observation_delta_indices == [-1, 0]

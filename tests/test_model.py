@@ -1,0 +1,112 @@
+"""Network shapes and gradients in both modes, losses on a real dataset, the per-tick schedule."""
+
+import pytest
+import torch
+from lerobot.datasets import LeRobotDataset
+
+from lerobot_tdp import TDPPolicy
+from lerobot_tdp.models import DualTimeConditionalUnet
+from lerobot_tdp.processor_tdp import make_tdp_pre_post_processors
+
+from .conftest import IMAGE_FEATURES, STATE_FEATURES, TACTILE_FEATURES, random_batch, small_config
+
+
+def _grads_reached(module: torch.nn.Module) -> tuple[list[str], list[str]]:
+    reached = [n for n, p in module.named_parameters() if p.grad is not None and p.grad.abs().sum() > 0]
+    missed = [n for n, p in module.named_parameters() if n not in reached]
+    return reached, missed
+
+
+@pytest.mark.parametrize("mode", ["denoise", "stream"])
+def test_unet_shapes_and_gradients_in_each_mode(mode):
+    torch.manual_seed(0)
+    unet = DualTimeConditionalUnet(action_dim=3, obs_cond_dim=10, down_dims=(16, 32, 64),
+                                   diffusion_step_embed_dim=8, tau_embed_dim=8)
+    a, cond = torch.randn(5, 3), torch.randn(5, 10)
+    if mode == "denoise":
+        k, tau = torch.randint(1, 101, (5,)), torch.zeros(5)
+    else:
+        k, tau = torch.zeros(5, dtype=torch.long), torch.rand(5)
+    out = unet(a, k, tau, cond)
+    assert out.shape == (5, 3)
+    out.square().sum().backward()
+    _, missed = _grads_reached(unet)
+    assert missed == []
+
+
+@pytest.mark.parametrize("features", [STATE_FEATURES, IMAGE_FEATURES, TACTILE_FEATURES], ids=["state", "image", "tactile"])
+def test_policy_loss_reaches_every_trained_parameter(features):
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(features))
+    loss, info = policy(random_batch(policy.config))
+    assert set(info) == {"loss_diffusion", "loss_stream"}
+    loss.backward()
+    _, missed = _grads_reached(policy.model)
+    assert missed == []
+    assert all(p.grad is None for p in policy.ema.parameters())
+
+
+def test_modes_are_distinct():
+    torch.manual_seed(0)
+    unet = DualTimeConditionalUnet(action_dim=2, obs_cond_dim=4, down_dims=(16, 32), diffusion_step_embed_dim=8, tau_embed_dim=8)
+    a, cond = torch.randn(1, 2), torch.randn(1, 4)
+    stream = unet(a, torch.zeros(1), torch.zeros(1), cond)
+    denoise = unet(a, torch.ones(1), torch.zeros(1), cond)
+    later = unet(a, torch.zeros(1), torch.full((1,), 0.3), cond)
+    assert not torch.allclose(stream, denoise) and not torch.allclose(stream, later)
+
+
+def _dataset_batch(root, config, batch_size=16):
+    meta_ds = LeRobotDataset("local/tiny_pusht", root=root)
+    fps = meta_ds.fps
+    delta = {key: [i / fps for i in config.observation_delta_indices] for key in config.input_features}
+    delta["action"] = [i / fps for i in config.action_delta_indices]
+    ds = LeRobotDataset("local/tiny_pusht", root=root, delta_timestamps=delta)
+    pre, _ = make_tdp_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(0))
+    return pre(next(iter(loader)))
+
+
+def test_forward_on_real_dataset_is_finite_and_optimisation_lowers_both_losses(tiny_state_dataset):
+    torch.manual_seed(0)
+    config = small_config(STATE_FEATURES)
+    policy = TDPPolicy(config)
+    batch = _dataset_batch(tiny_state_dataset, config)
+    assert batch["action"].shape == (16, 2, 2) and batch["observation.environment_state"].shape == (16, 2, 16)
+    assert batch["action"].abs().max() <= 1.0 + 1e-5  # MIN_MAX normalised
+
+    def losses():
+        out = []
+        for seed in range(4):  # the same noise, τ and tube samples each time
+            torch.manual_seed(100 + seed)
+            with torch.no_grad():
+                out.append(policy(batch)[1])
+        return {k: sum(o[k] for o in out) / len(out) for k in out[0]}
+
+    before = losses()
+    assert all(torch.isfinite(torch.tensor(v)) for v in before.values())
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-3)
+    for step in range(80):
+        loss, _ = policy(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        policy.update()
+    after = losses()
+    assert after["loss_diffusion"] < 0.5 * before["loss_diffusion"], (before, after)
+    assert after["loss_stream"] < 0.5 * before["loss_stream"], (before, after)
+    assert int(policy.ema.n_averaged) == 80
+
+
+def test_stream_loss_masks_padded_actions():
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(STATE_FEATURES))
+    batch = random_batch(policy.config, batch_size=4)
+    batch["action"][0, 0] = 50.0  # a wild value on a padded slot must not count
+    batch["action_is_pad"][0, 0] = True
+    torch.manual_seed(1)
+    masked = policy(batch)[1]["loss_stream"]
+    batch["action_is_pad"][0, 0] = False
+    torch.manual_seed(1)
+    unmasked = policy(batch)[1]["loss_stream"]
+    assert unmasked > 10 * masked

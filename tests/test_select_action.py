@@ -1,0 +1,170 @@
+"""The per-tick schedule of select_action, its reactivity, batching, persistence and input checks."""
+
+import pytest
+import torch
+
+from lerobot_tdp import TDPPolicy
+
+from .conftest import IMAGE_FEATURES, STATE_FEATURES, random_batch, small_config
+
+
+def _policy(features=STATE_FEATURES, **overrides):
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(features, **overrides))
+    policy.eval()
+    return policy
+
+
+def _obs(policy, batch_size=2, seed=0):
+    return random_batch(policy.config, batch_size=batch_size, seed=seed, history=False)
+
+
+class CallCounter:
+    """Wraps the inference model's denoise/stream to record which one ran at each tick."""
+
+    def __init__(self, policy):
+        self.log = []
+        model = policy.inference_model
+        for name in ("denoise", "stream"):
+            original = getattr(model, name)
+
+            def wrapped(*args, _original=original, _name=name, **kwargs):
+                self.log.append(_name)
+                return _original(*args, **kwargs)
+
+            setattr(model, name, wrapped)
+
+
+@pytest.mark.parametrize(
+    "mode, expected",
+    [
+        ("tdp", ["denoise"] + ["stream"] * 3 + ["denoise"] + ["stream"] * 3 + ["denoise", "stream"]),
+        ("open_loop_stream", ["denoise"] + ["stream"] * 3 + ["denoise"] + ["stream"] * 3 + ["denoise", "stream"]),
+        ("stream_only", ["denoise"] + ["stream"] * 9),
+        ("diffusion_only", ["denoise"] * 10),
+    ],
+)
+def test_ddim_exactly_at_chunk_boundaries_and_streaming_every_other_tick(mode, expected):
+    policy = _policy(n_action_steps=4, inference_mode=mode)
+    calls = CallCounter(policy)
+    for tick in range(10):
+        policy.select_action(_obs(policy, seed=tick))
+    assert calls.log == expected
+
+
+def test_tau_restarts_every_chunk_and_advances_one_tick_per_call():
+    policy = _policy(n_action_steps=4, inference_mode="stream_only")
+    taus = []
+    for tick in range(9):
+        policy.select_action(_obs(policy, seed=tick))
+        taus.append(round(policy._tau * (policy.config.horizon - 1), 6))
+    assert taus == [0, 1, 2, 3, 1, 2, 3, 4, 1]
+
+
+def test_action_inside_a_chunk_responds_to_the_current_observation():
+    policy = _policy()
+    obs_a, obs_b = _obs(policy, seed=1), _obs(policy, seed=2)
+    noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(0))
+    actions = {}
+    for name, second in (("same", obs_a), ("changed", obs_b)):
+        policy.reset()
+        first = policy.select_action(obs_a, noise=noise)
+        actions[name] = policy.select_action(second)  # a streaming tick
+    assert not torch.allclose(actions["same"], actions["changed"])
+    # ...while the chunk-start observation alone drives open-loop streaming:
+    policy.config.inference_mode = "open_loop_stream"
+    open_loop = {}
+    for name, second in (("same", obs_a), ("changed", obs_b)):
+        policy.reset()
+        policy.select_action(obs_a, noise=noise)
+        second_history = {k: v for k, v in second.items()}
+        open_loop[name] = policy.select_action(second_history)
+    # the history queue still differs (n_obs_steps=2), but the field's conditioning is the chunk start
+    torch.testing.assert_close(open_loop["same"], open_loop["changed"])
+    assert first.shape == (2, 2)
+
+
+def test_batched_environments_match_single_environment_rollouts():
+    policy = _policy(n_action_steps=3)
+    noise = torch.randn(3, 2, generator=torch.Generator().manual_seed(0))
+    obs_seq = [_obs(policy, batch_size=3, seed=t) for t in range(5)]
+    policy.reset()
+    batched = torch.stack([policy.select_action(o, noise=noise if t % 3 == 0 else None) for t, o in enumerate(obs_seq)])
+    for env in range(3):
+        policy.reset()
+        single = []
+        for t, o in enumerate(obs_seq):
+            one = {k: v[env : env + 1] for k, v in o.items()}
+            single.append(policy.select_action(one, noise=noise[env : env + 1] if t % 3 == 0 else None))
+        torch.testing.assert_close(torch.stack(single)[:, 0], batched[:, env], atol=1e-5, rtol=1e-5)
+
+
+def test_reset_starts_a_new_episode():
+    policy = _policy(n_action_steps=4)
+    calls = CallCounter(policy)
+    for tick in range(3):
+        policy.select_action(_obs(policy, seed=tick))
+    policy.reset()
+    assert policy._tick == 0 and all(len(q) == 0 for q in policy._queues.values())
+    policy.select_action(_obs(policy, batch_size=5))  # a new batch size is fine after reset
+    assert calls.log == ["denoise", "stream", "stream", "denoise"]
+    with pytest.raises(ValueError, match="Batch size changed from 5 to 2"):
+        policy.select_action(_obs(policy, batch_size=2))
+
+
+def test_predict_action_chunk_integrates_the_field_for_n_action_steps():
+    policy = _policy()
+    chunk = policy.predict_action_chunk(_obs(policy, batch_size=3))
+    assert chunk.shape == (3, policy.config.n_action_steps, 2)
+    assert torch.isfinite(chunk).all()
+    steps = (chunk[:, 1:] - chunk[:, :-1]).abs().sum()
+    assert steps > 0
+
+
+def test_save_then_load_gives_identical_actions(tmp_path):
+    policy = _policy(IMAGE_FEATURES)
+    policy.save_pretrained(tmp_path)
+    loaded = TDPPolicy.from_pretrained(tmp_path)
+    loaded.eval()
+    assert loaded.config.down_dims == policy.config.down_dims
+    noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(3))
+    for p in (policy, loaded):
+        p.reset()
+    for tick in range(5):
+        obs = _obs(policy, seed=tick)
+        kwargs = {"noise": noise} if tick == 0 else {}
+        torch.testing.assert_close(policy.select_action(obs, **kwargs), loaded.select_action(obs, **kwargs))
+    for a, b in zip(policy.state_dict().values(), loaded.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b)
+
+
+def test_missing_observation_key_is_named():
+    policy = _policy()
+    obs = _obs(policy)
+    del obs["observation.environment_state"]
+    with pytest.raises(ValueError, match=r"'observation.environment_state' is missing \(expected shape \(B, 16\)\)"):
+        policy.select_action(obs)
+
+
+def test_misshaped_observation_names_key_seen_and_expected():
+    policy = _policy()
+    obs = _obs(policy)
+    obs["observation.state"] = torch.zeros(2, 3)
+    with pytest.raises(ValueError, match=r"'observation.state' has shape \(2, 3\), expected \(B, 2\)"):
+        policy.select_action(obs)
+    batch = random_batch(policy.config)
+    batch["observation.state"] = batch["observation.state"][:, :1]
+    with pytest.raises(ValueError, match=r"'observation.state' has shape \(4, 1, 2\), expected \(B, 2, 2\)"):
+        policy(batch)
+
+
+def test_nan_observation_is_reported_not_turned_into_actions():
+    policy = _policy()
+    obs = _obs(policy)
+    obs["observation.environment_state"][1, 3] = float("nan")
+    with pytest.raises(ValueError, match="'observation.environment_state' contains 1 non-finite"):
+        policy.select_action(obs)
+    batch = random_batch(policy.config)
+    batch["observation.state"][0, 0, 0] = float("inf")
+    with pytest.raises(ValueError, match="'observation.state' contains 1 non-finite"):
+        policy(batch)
