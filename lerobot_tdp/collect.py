@@ -1,0 +1,173 @@
+"""``lerobot-tdp-collect``: record expert demonstrations into a finalised LeRobotDataset.
+
+    lerobot-tdp-collect --task=pusht --obs_type=state --num_episodes=100 --seed=0 --root=data/pusht_state
+
+Attempt i runs seed ``seed + i``. Attempts are run by ``num_workers`` processes but consumed in seed order,
+so the dataset depends only on ``--seed`` and ``--num_episodes``. Failed attempts are recorded in
+``meta/collection.json`` and skipped unless ``--keep_failed=true``. The dataset is written to a sibling
+staging folder and moved to ``--root`` only once finalised: an interrupted run leaves nothing at
+``--root``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import shutil
+import sys
+from collections import deque
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import draccus
+import numpy as np
+from tqdm import tqdm
+
+from .envs.tasks import TASKS, EpisodeRecord, Task, get_task
+
+COLLECTION_FILE = "meta/collection.json"
+
+
+@dataclass
+class CollectConfig:
+    # Which task and expert: one of the registered tasks (see lerobot_tdp.envs.tasks.TASKS).
+    task: str = "pusht"
+    # Observation variant of the task, e.g. "state" or "image" for Push-T.
+    obs_type: str = "state"
+    # Number of episodes to save (failed attempts do not count unless keep_failed).
+    num_episodes: int = 100
+    # Seed of the first attempt; attempt i uses seed + i.
+    seed: int = 0
+    # Output folder of the LeRobotDataset; must not exist unless overwrite=true.
+    root: Path | None = None
+    # repo_id written into the dataset's metadata (nothing is uploaded).
+    repo_id: str | None = None
+    # Worker processes running attempts in parallel.
+    num_workers: int = 2
+    # Save failed attempts too (they are always listed in meta/collection.json).
+    keep_failed: bool = False
+    # Replace an existing root.
+    overwrite: bool = False
+    # Give up after this many attempts (default: 2 × num_episodes + 20).
+    max_attempts: int | None = None
+    # Store camera frames as videos (smaller) instead of PNG images (faster to load).
+    use_videos: bool = False
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ValueError(f"Unknown --task={self.task!r}; choose one of {sorted(TASKS)}.")
+        if self.root is None:
+            raise ValueError("--root is required: the folder the dataset is written to.")
+        self.root = Path(self.root)
+        if self.num_episodes < 1:
+            raise ValueError(f"--num_episodes must be >= 1, got {self.num_episodes}.")
+        if self.num_workers < 1:
+            raise ValueError(f"--num_workers must be >= 1, got {self.num_workers}.")
+        if self.seed < 0:
+            raise ValueError(f"--seed must be >= 0, got {self.seed}.")
+        if self.max_attempts is None:
+            self.max_attempts = 2 * self.num_episodes + 20
+        if self.max_attempts < self.num_episodes:
+            raise ValueError(f"--max_attempts={self.max_attempts} is below --num_episodes={self.num_episodes}.")
+        get_task(self.task).check_obs_type(self.obs_type)
+
+
+def _run_attempt(args: tuple[str, str, int]) -> EpisodeRecord:
+    task_name, obs_type, seed = args
+    return get_task(task_name).run_expert_episode(obs_type, seed)
+
+
+def attempts_in_seed_order(cfg: CollectConfig):
+    """Yield EpisodeRecords for seeds seed, seed+1, ... in order, computed by ``num_workers`` processes."""
+    seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
+    if cfg.num_workers == 1:
+        for seed in seeds:
+            yield _run_attempt((cfg.task, cfg.obs_type, seed))
+        return
+    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
+    with ctx.Pool(cfg.num_workers) as pool:
+        pending: deque = deque()
+
+        def submit():
+            seed = next(seeds, None)
+            if seed is not None:
+                pending.append(pool.apply_async(_run_attempt, ((cfg.task, cfg.obs_type, seed),)))
+
+        for _ in range(2 * cfg.num_workers):
+            submit()
+        while pending:
+            record = pending.popleft().get()
+            submit()
+            yield record
+
+
+def collect(cfg: CollectConfig) -> Path:
+    from lerobot.datasets import LeRobotDataset
+
+    task: Task = get_task(cfg.task)
+    root = cfg.root
+    if root.exists():
+        if not cfg.overwrite:
+            raise FileExistsError(f"--root={root} already exists; pass --overwrite=true to replace it.")
+    staging = root.with_name(root.name + ".partial")
+    if staging.exists():
+        shutil.rmtree(staging)
+    root.parent.mkdir(parents=True, exist_ok=True)
+    repo_id = cfg.repo_id or f"local/{task.name}_{cfg.obs_type}"
+    dataset = LeRobotDataset.create(
+        repo_id, fps=task.fps, features=task.features(cfg.obs_type), root=staging, use_videos=cfg.use_videos
+    )
+    log: list[dict] = []
+    saved = 0
+    bar = tqdm(total=cfg.num_episodes, desc=f"collect {task.name}/{cfg.obs_type}", unit="ep")
+    try:
+        for record in attempts_in_seed_order(cfg):
+            keep = record.success or cfg.keep_failed
+            log.append({"seed": record.seed, "success": record.success, "saved": keep, "length": record.length})
+            if keep:
+                for frame in record.frames:
+                    dataset.add_frame({**frame, "task": task.description})
+                dataset.save_episode()
+                saved += 1
+                bar.update(1)
+            bar.set_postfix(success=f"{np.mean([e['success'] for e in log]):.0%}", attempts=len(log))
+            if saved == cfg.num_episodes:
+                break
+        dataset.finalize()
+    except BaseException:
+        bar.close()
+        shutil.rmtree(staging, ignore_errors=True)
+        print(f"Collection stopped after {len(log)} attempts ({saved} saved); nothing was written to {root}.",
+              file=sys.stderr)
+        raise
+    bar.close()
+    if saved < cfg.num_episodes:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise RuntimeError(
+            f"Only {saved} of {cfg.num_episodes} episodes succeeded in --max_attempts={cfg.max_attempts} attempts; "
+            f"nothing was written to {root}."
+        )
+    summary = {"task": task.name, "obs_type": cfg.obs_type, "seed": cfg.seed, "attempts": len(log), "episodes": log}
+    (staging / COLLECTION_FILE).write_text(json.dumps(summary, indent=1))
+    if root.exists():
+        shutil.rmtree(root)
+    staging.rename(root)
+    return root
+
+
+def main(argv: list[str] | None = None) -> None:
+    logging.basicConfig(level=logging.INFO)
+    cfg = draccus.parse(CollectConfig, args=argv)
+    root = collect(cfg)
+    summary = json.loads((root / COLLECTION_FILE).read_text())
+    successes = sum(e["success"] for e in summary["episodes"])
+    lengths = [e["length"] for e in summary["episodes"] if e["saved"]]
+    print(
+        f"Saved {len(lengths)} episodes ({sum(lengths)} frames, mean length {np.mean(lengths):.1f}) to {root}; "
+        f"expert success {successes}/{summary['attempts']} attempts."
+    )
+
+
+if __name__ == "__main__":
+    main()

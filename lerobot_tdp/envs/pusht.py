@@ -1,0 +1,77 @@
+"""Push-T demonstrations: gym-pusht driven by the privileged planning expert, in LeRobot's PushtEnv keys.
+
+Keys match ``lerobot-eval --env.type=pusht`` so a policy trained on the data runs there directly:
+``state`` variant = ``observation.state`` (agent xy) + ``observation.environment_state`` (8 block keypoints,
+``--env.obs_type=environment_state_agent_pos``); ``image`` variant = ``observation.state`` +
+``observation.image`` (96×96 RGB, ``--env.obs_type=pixels_agent_pos``).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from ..experts.pusht_expert import PushTExpert
+from .tasks import EpisodeRecord
+
+GYM_ID = "gym_pusht/PushT-v0"
+GYM_OBS_TYPES = {"state": "environment_state_agent_pos", "image": "pixels_agent_pos"}
+MAX_EPISODE_STEPS = 300
+
+
+def make_pusht_env(obs_type: str = "state", **kwargs) -> gym.Env:
+    import gym_pusht  # noqa: F401  registers gym_pusht/PushT-v0
+
+    return gym.make(GYM_ID, obs_type=GYM_OBS_TYPES[obs_type], max_episode_steps=MAX_EPISODE_STEPS, **kwargs)
+
+
+def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
+    """gym-pusht's observation dict → LeRobot dataset keys (as LeRobot's preprocess_observation maps them)."""
+    frame = {"observation.state": np.asarray(obs["agent_pos"], dtype=np.float32)}
+    if "environment_state" in obs:
+        frame["observation.environment_state"] = np.asarray(obs["environment_state"], dtype=np.float32)
+    if "pixels" in obs:
+        frame["observation.image"] = np.asarray(obs["pixels"], dtype=np.uint8)
+    return frame
+
+
+class PushTTask:
+    name = "pusht"
+    fps = 10
+    description = "Push the T-shaped block onto the T-shaped target."
+    obs_types = tuple(GYM_OBS_TYPES)
+
+    def check_obs_type(self, obs_type: str) -> None:
+        if obs_type not in self.obs_types:
+            raise ValueError(f"--obs_type={obs_type!r} is not available for pusht; choose one of {self.obs_types}.")
+
+    def features(self, obs_type: str) -> dict:
+        self.check_obs_type(obs_type)
+        features = {
+            "observation.state": {"dtype": "float32", "shape": (2,), "names": ["x", "y"]},
+            "action": {"dtype": "float32", "shape": (2,), "names": ["x", "y"]},
+        }
+        if obs_type == "state":
+            features["observation.environment_state"] = {"dtype": "float32", "shape": (16,), "names": None}
+        else:
+            features["observation.image"] = {
+                "dtype": "image", "shape": (96, 96, 3), "names": ["height", "width", "channel"],
+            }
+        return features
+
+    def run_expert_episode(self, obs_type: str, seed: int) -> EpisodeRecord:
+        """Run the expert from ``env.reset(seed=seed)`` until success or the 300-step limit."""
+        env = make_pusht_env(obs_type)
+        expert = PushTExpert()
+        obs, _ = env.reset(seed=seed)
+        expert.reset(seed)
+        frames, success = [], False
+        for _ in range(MAX_EPISODE_STEPS):
+            action = expert.act(env.unwrapped)  # float32: exactly what is recorded is what is executed
+            frames.append({**observation_to_frame(obs), "action": action})
+            obs, _, terminated, truncated, info = env.step(action)
+            success = bool(info["is_success"])
+            if terminated or truncated:
+                break
+        env.close()
+        return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)
