@@ -53,6 +53,8 @@ class CollectConfig:
     max_attempts: int | None = None
     # Store camera frames as videos (smaller) instead of PNG images (faster to load).
     use_videos: bool = False
+    # Step limit of one attempt; an attempt that has not succeeded by then fails (Push-T's is 300).
+    max_episode_steps: int = 300
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -66,6 +68,8 @@ class CollectConfig:
             raise ValueError(f"--num_workers must be >= 1, got {self.num_workers}.")
         if self.seed < 0:
             raise ValueError(f"--seed must be >= 0, got {self.seed}.")
+        if self.max_episode_steps < 1:
+            raise ValueError(f"--max_episode_steps must be >= 1, got {self.max_episode_steps}.")
         if self.max_attempts is None:
             self.max_attempts = 2 * self.num_episodes + 20
         if self.max_attempts < self.num_episodes:
@@ -73,9 +77,9 @@ class CollectConfig:
         get_task(self.task).check_obs_type(self.obs_type)
 
 
-def _run_attempt(args: tuple[str, str, int]) -> EpisodeRecord:
-    task_name, obs_type, seed = args
-    return get_task(task_name).run_expert_episode(obs_type, seed)
+def _run_attempt(args: tuple[str, str, int, int]) -> EpisodeRecord:
+    task_name, obs_type, seed, max_steps = args
+    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps)
 
 
 def attempts_in_seed_order(cfg: CollectConfig):
@@ -83,7 +87,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
     seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt((cfg.task, cfg.obs_type, seed))
+            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -92,7 +96,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                pending.append(pool.apply_async(_run_attempt, ((cfg.task, cfg.obs_type, seed),)))
+                pending.append(pool.apply_async(_run_attempt, ((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps),)))
 
         for _ in range(2 * cfg.num_workers):
             submit()
@@ -156,9 +160,19 @@ def collect(cfg: CollectConfig) -> Path:
     return root
 
 
+def parse_args(argv: list[str] | None = None) -> CollectConfig:
+    """``--key=value`` flags → CollectConfig; invalid values raise the ValueError that names them."""
+    try:
+        return draccus.parse(CollectConfig, args=argv)
+    except draccus.utils.ParsingError as e:
+        if isinstance(e.__cause__, ValueError):
+            raise e.__cause__ from None
+        raise
+
+
 def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO)
-    cfg = draccus.parse(CollectConfig, args=argv)
+    cfg = parse_args(argv)
     root = collect(cfg)
     summary = json.loads((root / COLLECTION_FILE).read_text())
     successes = sum(e["success"] for e in summary["episodes"])
@@ -169,5 +183,14 @@ def main(argv: list[str] | None = None) -> None:
     )
 
 
+def cli() -> None:
+    """Console entry point: usage errors print one line and exit with status 2."""
+    try:
+        main()
+    except (ValueError, FileExistsError) as e:
+        print(f"lerobot-tdp-collect: error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
 if __name__ == "__main__":
-    main()
+    cli()

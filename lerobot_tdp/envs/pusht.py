@@ -59,14 +59,14 @@ class PushTTask:
             }
         return features
 
-    def run_expert_episode(self, obs_type: str, seed: int) -> EpisodeRecord:
-        """Run the expert from ``env.reset(seed=seed)`` until success or the 300-step limit."""
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS) -> EpisodeRecord:
+        """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
         env = make_pusht_env(obs_type)
         expert = PushTExpert()
         obs, _ = env.reset(seed=seed)
         expert.reset(seed)
         frames, success = [], False
-        for _ in range(MAX_EPISODE_STEPS):
+        for _ in range(max_steps):
             action = expert.act(env.unwrapped)  # float32: exactly what is recorded is what is executed
             frames.append({**observation_to_frame(obs), "action": action})
             obs, _, terminated, truncated, info = env.step(action)

@@ -1,0 +1,135 @@
+"""The Push-T expert and lerobot-tdp-collect: success, dataset contents, replay, determinism, errors."""
+
+import json
+
+import numpy as np
+import pytest
+from lerobot.datasets import LeRobotDataset
+
+from lerobot_tdp.collect import CollectConfig, collect, parse_args
+from lerobot_tdp.envs.pusht import PushTTask, make_pusht_env, observation_to_frame
+from lerobot_tdp.experts.pusht_expert import PushTPhysics, _env_state
+
+
+@pytest.mark.parametrize("seed", [3, 5, 7])
+def test_expert_solves_fixed_seeds(seed):
+    record = PushTTask().run_expert_episode("state", seed)
+    assert record.success and record.length < 300
+
+
+def test_physics_copy_predicts_the_env():
+    env = make_pusht_env("state")
+    env.reset(seed=0)
+    u = env.unwrapped
+    sim = PushTPhysics()
+    agent_pos, agent_vel, block_pose = _env_state(u)
+    sim.set_state(agent_pos, agent_vel, block_pose)
+    block_xy = block_pose[:2]
+    targets = [agent_pos + (block_xy - agent_pos) * min(1.0, 0.1 * i) for i in range(1, 15)]  # drive into the block
+    for target in targets:
+        env.step(np.asarray(target, dtype=np.float32))
+        sim.step(np.asarray(target, dtype=np.float32))
+    assert np.abs(_env_state(u)[2][:2] - block_xy).max() > 1.0  # the block was pushed
+    np.testing.assert_allclose(sim.block_pose, _env_state(u)[2], atol=0.05)
+
+
+def _collect(root, **kwargs):
+    cfg = CollectConfig(task="pusht", obs_type="state", root=root, **{"num_episodes": 2, "seed": 0, **kwargs})
+    return collect(cfg)
+
+
+@pytest.fixture(scope="module")
+def short_collection(tmp_path_factory):
+    """110-step attempts: some seeds fail, so failures are recorded and skipped."""
+    root = tmp_path_factory.mktemp("collect") / "pusht"
+    _collect(root, num_episodes=2, seed=0, max_episode_steps=110, num_workers=2)
+    return root
+
+
+def test_failed_attempts_are_recorded_and_not_saved(short_collection):
+    log = json.loads((short_collection / "meta/collection.json").read_text())
+    episodes = log["episodes"]
+    assert log["attempts"] == len(episodes) > 2
+    assert [e["seed"] for e in episodes] == list(range(len(episodes)))
+    assert sum(e["saved"] for e in episodes) == 2
+    assert all(e["saved"] == e["success"] for e in episodes)
+    assert any(not e["success"] for e in episodes)
+
+
+def test_dataset_has_pusht_keys_lengths_and_task(short_collection):
+    log = json.loads((short_collection / "meta/collection.json").read_text())
+    ds = LeRobotDataset("local/pusht_state", root=short_collection)
+    assert ds.fps == 10 and ds.meta.total_episodes == 2
+    assert ds.features["observation.state"]["shape"] == (2,)
+    assert ds.features["observation.environment_state"]["shape"] == (16,)
+    assert ds.features["action"]["shape"] == (2,)
+    saved_lengths = [e["length"] for e in log["episodes"] if e["saved"]]
+    lengths = [int(ds.meta.episodes[i]["length"]) for i in range(2)]
+    assert lengths == saved_lengths
+    assert ds[0]["task"] == PushTTask.description
+
+
+def test_replaying_actions_from_the_seed_reproduces_observations(short_collection):
+    log = json.loads((short_collection / "meta/collection.json").read_text())
+    seed = [e["seed"] for e in log["episodes"] if e["saved"]][0]
+    ds = LeRobotDataset("local/pusht_state", root=short_collection)
+    start, end = int(ds.meta.episodes[0]["dataset_from_index"]), int(ds.meta.episodes[0]["dataset_to_index"])
+    env = make_pusht_env("state")
+    obs, _ = env.reset(seed=seed)
+    for i in range(start, end):
+        frame = ds[i]
+        recorded = observation_to_frame(obs)
+        np.testing.assert_allclose(frame["observation.state"].numpy(), recorded["observation.state"], atol=1e-4)
+        np.testing.assert_allclose(frame["observation.environment_state"].numpy(), recorded["observation.environment_state"], atol=1e-3)
+        obs, _, terminated, _, info = env.step(frame["action"].numpy())
+    assert terminated and info["is_success"]
+
+
+def test_same_dataset_whatever_the_number_of_workers(short_collection, tmp_path):
+    one = _collect(tmp_path / "one", num_episodes=2, seed=0, max_episode_steps=110, num_workers=1)
+    a = LeRobotDataset("local/x", root=one)
+    b = LeRobotDataset("local/x", root=short_collection)
+    assert len(a) == len(b)
+    for key in ("action", "observation.state", "observation.environment_state"):
+        np.testing.assert_array_equal(np.stack(a.hf_dataset[key]), np.stack(b.hf_dataset[key]))
+    assert json.loads((one / "meta/collection.json").read_text())["episodes"] == json.loads(
+        (short_collection / "meta/collection.json").read_text()
+    )["episodes"]
+
+
+def test_keep_failed_saves_failures(tmp_path):
+    root = _collect(tmp_path / "kept", num_episodes=1, seed=1, max_episode_steps=15, num_workers=1, keep_failed=True)
+    log = json.loads((root / "meta/collection.json").read_text())
+    assert log["episodes"] == [{"seed": 1, "success": False, "saved": True, "length": 15}]
+
+
+def test_existing_root_is_refused_unless_overwrite(short_collection, tmp_path):
+    with pytest.raises(FileExistsError, match="already exists"):
+        _collect(short_collection)
+    root = tmp_path / "existing"
+    root.mkdir()
+    (root / "marker").write_text("x")
+    _collect(root, num_episodes=1, seed=1, max_episode_steps=15, num_workers=1, keep_failed=True, overwrite=True)
+    assert not (root / "marker").exists() and (root / "meta/info.json").exists()
+
+
+def test_too_many_failures_leave_nothing_behind(tmp_path):
+    root = tmp_path / "never"
+    with pytest.raises(RuntimeError, match="Only 0 of 1 episodes succeeded"):
+        _collect(root, num_episodes=1, seed=0, max_episode_steps=5, max_attempts=2, num_workers=1)
+    assert not root.exists() and not (tmp_path / "never.partial").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--task=cartpole", "--root=/tmp/x"], "Unknown --task='cartpole'"),
+        (["--task=pusht", "--obs_type=depth", "--root=/tmp/x"], "--obs_type='depth'"),
+        (["--task=pusht", "--num_episodes=0", "--root=/tmp/x"], "--num_episodes must be >= 1"),
+        (["--task=pusht", "--num_workers=0", "--root=/tmp/x"], "--num_workers must be >= 1"),
+        (["--task=pusht"], "--root is required"),
+    ],
+)
+def test_bad_arguments_are_clear(args, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+        parse_args(args)
