@@ -45,11 +45,11 @@ def train(dataset_root, output_dir, steps, *extra):
     )
 
 
-def evaluate(checkpoint, output_dir, obs_type):
+def evaluate(checkpoint, output_dir, obs_type, env_type="pusht", *extra):
     run_cli(
-        "lerobot-eval", f"--policy.path={checkpoint}", "--env.type=pusht", f"--env.obs_type={obs_type}",
+        "lerobot-eval", f"--policy.path={checkpoint}", f"--env.type={env_type}", f"--env.obs_type={obs_type}",
         "--env.episode_length=20", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-        f"--output_dir={output_dir}",
+        f"--output_dir={output_dir}", *extra,
     )
     return json.loads((Path(output_dir) / "eval_info.json").read_text())
 
@@ -77,6 +77,16 @@ def test_train_then_eval_through_the_clis(variant, tiny_state_dataset, tiny_imag
     overall = info["overall"]
     assert overall["n_episodes"] == 1 and 0.0 <= overall["pc_success"] <= 100.0
     assert overall["video_paths"] and Path(overall["video_paths"][0]).exists()
+
+
+def test_eval_on_the_disturbed_env_type_batched_with_async_envs(tiny_state_dataset, tmp_path):
+    train(tiny_state_dataset, tmp_path / "train", 2)
+    info = evaluate(
+        _checkpoint(tmp_path / "train", 2), tmp_path / "eval", "environment_state_agent_pos", "pusht_disturbed",
+        "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=true",
+        "--env.kick_first_step=2", "--env.kick_last_step=10",
+    )
+    assert info["overall"]["n_episodes"] == 2
 
 
 def test_resume_continues_from_the_last_checkpoint(tiny_state_dataset, tmp_path):

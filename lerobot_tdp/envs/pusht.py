@@ -11,9 +11,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from ..experts.pusht_expert import PushTExpert
 from .tasks import EpisodeRecord
 
+TASK_DESCRIPTION = "Push the T-shaped block onto the T-shaped target."
 GYM_ID = "gym_pusht/PushT-v0"
 GYM_OBS_TYPES = {"state": "environment_state_agent_pos", "image": "pixels_agent_pos"}
 MAX_EPISODE_STEPS = 300
@@ -38,7 +38,7 @@ def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
 class PushTTask:
     name = "pusht"
     fps = 10
-    description = "Push the T-shaped block onto the T-shaped target."
+    description = TASK_DESCRIPTION
     obs_types = tuple(GYM_OBS_TYPES)
 
     def check_obs_type(self, obs_type: str) -> None:
@@ -61,6 +61,8 @@ class PushTTask:
 
     def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS) -> EpisodeRecord:
         """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
+        from ..experts.pusht_expert import PushTExpert
+
         env = make_pusht_env(obs_type)
         expert = PushTExpert()
         obs, _ = env.reset(seed=seed)

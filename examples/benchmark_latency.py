@@ -1,0 +1,141 @@
+"""Per-tick select_action latency and training throughput: TDP vs LeRobot's DiffusionPolicy, side by side.
+
+Both policies get the state Push-T inputs (observation.state 2 + observation.environment_state 16), the
+same U-Net widths, horizon 16 / 8 executed / 2 observations, and run in this one process on the same
+inputs. Latency is per control tick (one select_action call, batch 1), split into chunk-boundary ticks
+(TDP: DDIM init; DP: a new chunk) and the other ticks (TDP: one streaming step; DP: a queue pop).
+Throughput is forward + backward + AdamW step on a synthetic batch (data loading excluded).
+
+    python examples/benchmark_latency.py                     # paper-sized widths and the CPU preset
+    python examples/benchmark_latency.py --widths 64,128,256 --ticks 200 --threads 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+
+from lerobot_tdp import TDPConfig, TDPPolicy
+
+INPUTS = {
+    "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+    "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,)),
+}
+OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (2,))}
+
+
+def make_policies(widths: tuple[int, ...]) -> dict[str, torch.nn.Module]:
+    common = dict(input_features=dict(INPUTS), output_features=dict(OUTPUTS), down_dims=widths, device="cpu")
+    policies = {
+        "tdp (DDIM-2)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
+        "tdp (DDIM-10)": TDPPolicy(TDPConfig(**common, num_inference_steps=10)),
+    }
+    for steps in (10, 100):
+        cfg = DiffusionConfig(
+            **common, horizon=16, n_action_steps=8, n_obs_steps=2, noise_scheduler_type="DDIM",
+            num_inference_steps=steps,
+        )
+        policies[f"diffusion (DDIM-{steps})"] = DiffusionPolicy(cfg)
+    return {name: p.eval() for name, p in policies.items()}
+
+
+def tick_latencies(policy, ticks: int, warmup: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds per select_action call and whether that tick was a chunk boundary."""
+    g = torch.Generator().manual_seed(seed)
+    policy.reset()
+    times, boundary = [], []
+    n_action_steps = policy.config.n_action_steps
+    for t in range(warmup + ticks):
+        obs = {k: torch.rand(1, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()}
+        start = time.perf_counter()
+        with torch.inference_mode():
+            policy.select_action(obs)
+        elapsed = time.perf_counter() - start
+        if t >= warmup:
+            times.append(elapsed)
+            boundary.append(t % n_action_steps == 0)
+    return np.array(times), np.array(boundary)
+
+
+def summarise(seconds: np.ndarray) -> dict[str, float]:
+    ms = seconds * 1e3
+    return {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+            "max": float(ms.max())}
+
+
+def train_throughput(policy, batch_size: int, steps: int, warmup: int = 3) -> float:
+    """Samples per second of forward + backward + optimizer step."""
+    g = torch.Generator().manual_seed(0)
+    horizon = len(policy.config.action_delta_indices)
+    batch = {k: torch.rand(batch_size, policy.config.n_obs_steps, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()}
+    batch["action"] = torch.rand(batch_size, horizon, 2, generator=g) * 2 - 1
+    batch["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)
+    policy.train()
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-4)
+    for i in range(warmup + steps):
+        if i == warmup:
+            start = time.perf_counter()
+        loss, _ = policy.forward(dict(batch))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if hasattr(policy, "update"):
+            policy.update()
+    policy.eval()
+    return batch_size * steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--widths", action="append", help="comma-separated U-Net widths (repeatable)")
+    parser.add_argument("--ticks", type=int, default=400, help="measured ticks per policy (multiple of 8)")
+    parser.add_argument("--warmup", type=int, default=16)
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (a control loop's core)")
+    parser.add_argument("--batch_size", type=int, default=64)
+    parser.add_argument("--train_steps", type=int, default=10)
+    parser.add_argument("--out", type=Path, default=Path("outputs/benchmarks/latency.json"))
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    all_widths = [tuple(int(w) for w in s.split(",")) for s in (args.widths or ["256,512,1024", "64,128,256"])]
+    results = {"machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} thread(s)",
+               "torch": torch.__version__, "date": time.strftime("%Y-%m-%d"), "configs": {}}
+    for widths in all_widths:
+        rows = {}
+        for name, policy in make_policies(widths).items():
+            seconds, boundary = tick_latencies(policy, args.ticks, args.warmup)
+            params = sum(p.numel() for n, p in policy.named_parameters() if not n.startswith("ema."))
+            rows[name] = {
+                "params_M": params / 1e6,
+                "all_ticks_ms": summarise(seconds),
+                "boundary_ticks_ms": summarise(seconds[boundary]),
+                "other_ticks_ms": summarise(seconds[~boundary]),
+                "train_samples_per_s": train_throughput(policy, args.batch_size, args.train_steps),
+            }
+        results["configs"]["x".join(map(str, widths))] = rows
+        print(f"\n### U-Net widths {widths}  ({results['machine']})\n")
+        print("| policy | params (M) | tick mean / p50 / p99 / max (ms) | boundary mean / p99 | other ticks mean / p99 | train samples/s |")
+        print("|---|---|---|---|---|---|")
+        for name, r in rows.items():
+            a, b, o = r["all_ticks_ms"], r["boundary_ticks_ms"], r["other_ticks_ms"]
+            print(f"| {name} | {r['params_M']:.1f} | {a['mean']:.2f} / {a['p50']:.2f} / {a['p99']:.2f} / {a['max']:.2f} "
+                  f"| {b['mean']:.2f} / {b['p99']:.2f} | {o['mean']:.2f} / {o['p99']:.2f} | {r['train_samples_per_s']:.0f} |")
+        tdp, dp = rows["tdp (DDIM-2)"], rows["diffusion (DDIM-10)"]
+        print(f"\np99 tick latency tdp / diffusion(DDIM-10) = {tdp['all_ticks_ms']['p99'] / dp['all_ticks_ms']['p99']:.2f}; "
+              f"train throughput tdp / diffusion = {tdp['train_samples_per_s'] / dp['train_samples_per_s']:.2f}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=1))
+    print(f"\nwrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
