@@ -18,13 +18,13 @@ import platform
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
 from lerobot_tdp import TDPConfig, TDPPolicy
+from lerobot_tdp.benchmarks import summarise_ms, tick_latencies
 
 INPUTS = {
     "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
@@ -46,30 +46,6 @@ def make_policies(widths: tuple[int, ...]) -> dict[str, torch.nn.Module]:
         )
         policies[f"diffusion (DDIM-{steps})"] = DiffusionPolicy(cfg)
     return {name: p.eval() for name, p in policies.items()}
-
-
-def tick_latencies(policy, ticks: int, warmup: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Seconds per select_action call and whether that tick was a chunk boundary."""
-    g = torch.Generator().manual_seed(seed)
-    policy.reset()
-    times, boundary = [], []
-    n_action_steps = policy.config.n_action_steps
-    for t in range(warmup + ticks):
-        obs = {k: torch.rand(1, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()}
-        start = time.perf_counter()
-        with torch.inference_mode():
-            policy.select_action(obs)
-        elapsed = time.perf_counter() - start
-        if t >= warmup:
-            times.append(elapsed)
-            boundary.append(t % n_action_steps == 0)
-    return np.array(times), np.array(boundary)
-
-
-def summarise(seconds: np.ndarray) -> dict[str, float]:
-    ms = seconds * 1e3
-    return {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-            "max": float(ms.max())}
 
 
 def train_throughput(policy, batch_size: int, steps: int, warmup: int = 3) -> float:
@@ -112,13 +88,13 @@ def main() -> None:
     for widths in all_widths:
         rows = {}
         for name, policy in make_policies(widths).items():
-            seconds, boundary = tick_latencies(policy, args.ticks, args.warmup)
+            seconds, boundary = tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks, args.warmup)
             params = sum(p.numel() for n, p in policy.named_parameters() if not n.startswith("ema."))
             rows[name] = {
                 "params_M": params / 1e6,
-                "all_ticks_ms": summarise(seconds),
-                "boundary_ticks_ms": summarise(seconds[boundary]),
-                "other_ticks_ms": summarise(seconds[~boundary]),
+                "all_ticks_ms": summarise_ms(seconds),
+                "boundary_ticks_ms": summarise_ms(seconds[boundary]),
+                "other_ticks_ms": summarise_ms(seconds[~boundary]),
                 "train_samples_per_s": train_throughput(policy, args.batch_size, args.train_steps),
             }
         results["configs"]["x".join(map(str, widths))] = rows

@@ -1,0 +1,225 @@
+"""Side-by-side benchmark on Push-T (state): TDP vs LeRobot's Diffusion Policy, same data and budget,
+clean and disturbed, through the real CLIs.
+
+    python examples/benchmark_pusht.py --tier=cpu      # ~2 h on 2 CPU cores
+    python examples/benchmark_pusht.py --tier=gpu      # paper-sized widths, needs CUDA
+    python examples/benchmark_pusht.py --tier=smoke    # minutes; what the test suite runs
+
+Steps: collect (or reuse) demos with ``lerobot-tdp-collect``; train ``tdp`` and ``diffusion`` once each with
+``lerobot-train`` on the same dataset, steps, batch, LR schedule and U-Net widths; evaluate every policy
+variant with ``lerobot-eval`` on the same seeds, on ``pusht`` and on ``pusht_disturbed`` (seeded block
+kicks); measure per-tick latency in-process on the trained weights. Inference variants reuse the trained
+weights through CLI overrides. Results: ``examples/results/pusht_<tier>.json`` and ``.md``.
+
+Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net
+widths, horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched:
+DP's LeRobot preset optimizer is Adam, TDP's AdamW (same β, weight decay 1e-6); DP's convolutional U-Net
+over the 16-step horizon has more parameters at equal widths.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_tdp.benchmarks import (
+    episode_lengths_from_recording,
+    markdown_table,
+    scores_from_eval,
+    summarise_ms,
+    tick_latencies,
+    train_samples_per_s,
+    write_results,
+)
+
+BIN = Path(sys.executable).parent
+NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
+INPUT_SHAPES = {"observation.state": (2,), "observation.environment_state": (16,)}
+
+
+@dataclass
+class Tier:
+    episodes: int
+    steps: int
+    batch_size: int
+    widths: tuple[int, ...]
+    lr: float
+    warmup: int
+    eval_episodes: int
+    eval_batch_size: int
+    episode_length: int = 300
+    kick_first_step: int = 20
+    kick_last_step: int = 150
+    device: str = "cpu"
+    num_workers: int = 1
+    latency_ticks: int = 400
+
+
+TIERS = {
+    "smoke": Tier(episodes=3, steps=4, batch_size=4, widths=(32, 64), lr=1e-3, warmup=1, eval_episodes=2,
+                  eval_batch_size=2, episode_length=24, kick_first_step=3, kick_last_step=12, num_workers=0,
+                  latency_ticks=16),
+    "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
+                eval_episodes=50, eval_batch_size=10),
+    "gpu": Tier(episodes=200, steps=60000, batch_size=256, widths=(256, 512, 1024), lr=1e-4, warmup=500,
+                eval_episodes=100, eval_batch_size=10, device="cuda", num_workers=8),
+}
+
+# name → (trained run, lerobot-eval overrides). Inference variants reuse the run's weights.
+POLICIES = {
+    "tdp": ("tdp", []),
+    "tdp_ddim10": ("tdp", ["--policy.num_inference_steps=10"]),
+    "diffusion": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]),
+    "diffusion_ddim2": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]),
+    "diffusion_ddpm100": ("diffusion", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]),
+    "tdp_stream_only": ("tdp", ["--policy.inference_mode=stream_only"]),
+    "tdp_open_loop_stream": ("tdp", ["--policy.inference_mode=open_loop_stream"]),
+    "tdp_diffusion_only": ("tdp", ["--policy.inference_mode=diffusion_only"]),
+}
+EVAL_SEED = 100000
+
+
+def run(cmd: list[str], log_path: Path) -> tuple[str, float]:
+    """Run a CLI, tee its output to ``log_path``; return the output and the child's peak RSS in MB."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        _, status, usage = os.wait4(proc.pid, 0)
+    output = log_path.read_text()
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        raise RuntimeError(f"{shlex.join(cmd)} exited {code}; see {log_path}:\n{output[-3000:]}")
+    return output, usage.ru_maxrss / 1024
+
+
+def train_args(kind: str, tier: Tier, data: Path, out: Path) -> list[str]:
+    widths = "[" + ",".join(map(str, tier.widths)) + "]"
+    common = [
+        f"--policy.type={kind}", f"--policy.down_dims={widths}", f"--policy.optimizer_lr={tier.lr}",
+        f"--policy.scheduler_warmup_steps={tier.warmup}", f"--policy.device={tier.device}", "--policy.push_to_hub=false",
+        f"--policy.normalization_mapping={NORMALIZATION}", "--dataset.repo_id=local/pusht_state",
+        f"--dataset.root={data}", f"--steps={tier.steps}", f"--batch_size={tier.batch_size}",
+        f"--num_workers={tier.num_workers}", f"--save_freq={tier.steps}", f"--log_freq={max(1, tier.steps // 20)}",
+        "--seed=1000", f"--output_dir={out}",
+    ]
+    if kind == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
+        common += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
+    return common
+
+
+def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
+    env_args = ["--env.type=pusht_disturbed", f"--env.kick_first_step={tier.kick_first_step}",
+                f"--env.kick_last_step={tier.kick_last_step}"] if disturbed else ["--env.type=pusht"]
+    cmd = [
+        str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", *overrides, *env_args,
+        "--env.obs_type=environment_state_agent_pos", f"--env.episode_length={tier.episode_length}",
+        f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_batch_size}",
+        "--eval.use_async_envs=false", "--eval.recording=true", f"--policy.device={tier.device}",
+        f"--seed={EVAL_SEED}", f"--output_dir={out}",
+    ]
+    run(cmd, out.with_suffix(".log"))
+    info = json.loads((out / "eval_info.json").read_text())
+    recording = next(out.rglob("meta/info.json")).parent.parent
+    if tier.eval_batch_size > 1:
+        recording = recording.parent
+    lengths = episode_lengths_from_recording(recording, tier.eval_episodes, tier.eval_batch_size)
+    return scores_from_eval(info, lengths)
+
+
+def latency(checkpoint: Path, overrides: list[str], ticks: int) -> dict[str, float]:
+    import torch
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+
+    torch.set_num_threads(1)
+    cli = [o for o in overrides if o.startswith("--policy.")]
+    config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=[o.replace("--policy.", "--") for o in cli])
+    config.device = "cpu"
+    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
+    seconds, _ = tick_latencies(policy, INPUT_SHAPES, ticks)
+    return {k: v for k, v in summarise_ms(seconds).items() if k in ("mean", "p99", "max")}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
+    parser.add_argument("--work_dir", type=Path, default=None, help="default outputs/benchmark/pusht_<tier>")
+    parser.add_argument("--results", type=Path, default=None, help="default examples/results/pusht_<tier>.json")
+    parser.add_argument("--policies", default=",".join(POLICIES), help="comma-separated subset of " + ",".join(POLICIES))
+    args = parser.parse_args()
+    tier = TIERS[args.tier]
+    names = args.policies.split(",")
+    unknown = sorted(set(names) - set(POLICIES))
+    if unknown:
+        parser.error(f"unknown policies {unknown}; choose from {list(POLICIES)}")
+    work = args.work_dir or Path("outputs/benchmark") / f"pusht_{args.tier}"
+    results_path = args.results or Path("examples/results") / f"pusht_{args.tier}.json"
+    started = time.time()
+
+    data = work / "data"
+    if not (data / "meta" / "collection.json").exists():
+        run([str(BIN / "lerobot-tdp-collect"), "--task=pusht", "--obs_type=state", f"--num_episodes={tier.episodes}",
+             "--seed=0", f"--root={data}", "--num_workers=2", "--overwrite=true"], work / "collect.log")
+    collection = json.loads((data / "meta" / "collection.json").read_text())
+
+    runs = {}
+    for kind in sorted({POLICIES[n][0] for n in names}):
+        out = work / "train" / kind
+        checkpoint = out / "checkpoints" / f"{tier.steps:06d}" / "pretrained_model"
+        log_path = work / "train" / f"{kind}.log"
+        if not checkpoint.exists():
+            if out.exists():
+                raise FileExistsError(f"{out} holds an unfinished run; remove it or finish it with --resume=true.")
+            t0 = time.time()
+            log, peak = run([str(BIN / "lerobot-train"), *train_args(kind, tier, data, out)], log_path)
+            (work / "train" / f"{kind}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
+        stats = json.loads((work / "train" / f"{kind}.json").read_text())
+        runs[kind] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
+        print(f"[{kind}] trained: {runs[kind]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True)
+
+    policies = {}
+    for name in names:
+        kind, overrides = POLICIES[name]
+        checkpoint = runs[kind]["checkpoint"]
+        entry = {}
+        for condition in ("clean", "disturbed"):
+            out = work / "eval" / f"{name}_{condition}"
+            if out.exists():
+                import shutil
+
+                shutil.rmtree(out)
+            entry[condition] = evaluate(checkpoint, overrides, tier, condition == "disturbed", out)
+        entry["latency_ms"] = latency(checkpoint, overrides, tier.latency_ticks)
+        entry["train_samples_per_s"] = runs[kind]["samples_per_s"]
+        entry["train_peak_rss_mb"] = runs[kind]["peak_rss_mb"]
+        policies[name] = entry
+        print(f"[{name}] clean {entry['clean']}  disturbed {entry['disturbed']}  latency {entry['latency_ms']}", flush=True)
+
+    lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
+    results = {
+        "command": shlex.join([Path(sys.executable).name, *sys.argv]),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
+        "date": time.strftime("%Y-%m-%d"),
+        "dataset": {"task": "pusht", "obs_type": "state", "episodes": len(lengths), "frames": int(sum(lengths)),
+                    "expert_attempts": collection["attempts"], "seed": collection["seed"]},
+        "budget": {**{k: v for k, v in asdict(tier).items() if k != "latency_ticks"}, "widths": list(tier.widths),
+                   "eval_seed": EVAL_SEED, "wall_min": (time.time() - started) / 60},
+        "policies": policies,
+    }
+    write_results(results, results_path)
+    print("\n" + markdown_table(results) + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}")
+
+
+if __name__ == "__main__":
+    main()

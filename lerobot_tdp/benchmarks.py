@@ -1,0 +1,145 @@
+"""Pieces of the benchmarks in ``examples/``: tick-latency measurement, metrics read back from
+``lerobot-eval`` / ``lerobot-train`` outputs, and the results schema."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+SCORE_KEYS = ("pc_success", "avg_max_reward", "mean_steps_success")
+LATENCY_KEYS = ("mean", "p99", "max")
+
+
+# ---- latency ---------------------------------------------------------------------------------------------
+def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0):
+    """Seconds per ``select_action`` call (batch 1, random normalised inputs) and whether each measured tick
+    was a chunk boundary (every ``n_action_steps`` ticks from the episode start)."""
+    g = torch.Generator().manual_seed(seed)
+    policy.eval()
+    policy.reset()
+    times, boundary = [], []
+    for t in range(warmup + ticks):
+        obs = {k: torch.rand(1, *shape, generator=g) * 2 - 1 for k, shape in input_shapes.items()}
+        start = time.perf_counter()
+        with torch.inference_mode():
+            policy.select_action(obs)
+        elapsed = time.perf_counter() - start
+        if t >= warmup:
+            times.append(elapsed)
+            boundary.append(t % policy.config.n_action_steps == 0)
+    return np.array(times), np.array(boundary)
+
+
+def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
+    ms = np.asarray(seconds) * 1e3
+    return {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+            "max": float(ms.max())}
+
+
+# ---- metrics from CLI outputs --------------------------------------------------------------------------------
+def episode_lengths_from_recording(recording_dir: Path, num_episodes: int, batch_size: int) -> list[int]:
+    """Episode lengths, in lerobot-eval's episode order, from ``--eval.recording=true`` datasets.
+
+    With ``batch_size`` B > 1 lerobot-eval records sub-env i into ``env_i``; episode b·B + i of the eval is
+    the b-th episode of ``env_i``.
+    """
+    recording_dir = Path(recording_dir)
+    roots = [recording_dir] if batch_size == 1 else [recording_dir / f"env_{i}" for i in range(batch_size)]
+    per_env = [_recorded_lengths(root) for root in roots]
+    lengths = []
+    for index in range(num_episodes):
+        batch, env = divmod(index, batch_size)
+        if batch >= len(per_env[env]):
+            raise ValueError(f"Recording {roots[env]} has {len(per_env[env])} episodes, episode {index} needs {batch + 1}.")
+        lengths.append(per_env[env][batch])
+    return lengths
+
+
+def _recorded_lengths(root: Path) -> list[int]:
+    import pandas as pd
+
+    files = sorted((root / "meta" / "episodes").glob("*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"No recorded episodes under {root}/meta/episodes.")
+    episodes = pd.concat([pd.read_parquet(f, columns=["episode_index", "length"]) for f in files])
+    return [int(n) for n in episodes.sort_values("episode_index")["length"]]
+
+
+def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict[str, float]:
+    """pc_success and avg_max_reward of lerobot-eval's ``eval_info.json``, and the mean number of steps
+    over the successful episodes (NaN when none succeeded or lengths are unknown)."""
+    overall = eval_info["overall"]
+    successes = [s for task in eval_info["per_task"] for s in task["metrics"]["successes"]]
+    steps = float("nan")
+    if lengths is not None:
+        if len(lengths) != len(successes):
+            raise ValueError(f"{len(lengths)} episode lengths for {len(successes)} evaluated episodes.")
+        won = [n for n, s in zip(lengths, successes, strict=True) if s]
+        steps = float(np.mean(won)) if won else float("nan")
+    return {"pc_success": float(overall["pc_success"]), "avg_max_reward": float(overall["avg_max_reward"]),
+            "mean_steps_success": steps}
+
+
+def train_samples_per_s(train_log: str) -> float:
+    """Mean of the ``smp/s:`` figures lerobot-train logged (data loading included), first one skipped."""
+    values = [float(v) for v in re.findall(r"smp/s:([0-9.]+)", train_log)]
+    if not values:
+        raise ValueError("No 'smp/s:' figure in the lerobot-train log.")
+    values = values[1:] or values
+    return float(np.mean(values))
+
+
+# ---- results schema -----------------------------------------------------------------------------------------
+def validate_results(results: dict) -> None:
+    """Raise ValueError naming the first missing or mistyped entry of a benchmark results dict."""
+    for key, kind in (("command", str), ("machine", str), ("date", str), ("dataset", dict), ("budget", dict),
+                      ("policies", dict)):
+        if not isinstance(results.get(key), kind):
+            raise ValueError(f"results['{key}'] must be a {kind.__name__}, got {type(results.get(key)).__name__}.")
+    if not results["policies"]:
+        raise ValueError("results['policies'] is empty.")
+    for name, entry in results["policies"].items():
+        for condition in ("clean", "disturbed"):
+            scores = entry.get(condition)
+            if not isinstance(scores, dict):
+                raise ValueError(f"results['policies']['{name}']['{condition}'] is missing.")
+            for key in SCORE_KEYS:
+                if not isinstance(scores.get(key), float):
+                    raise ValueError(f"results['policies']['{name}']['{condition}']['{key}'] must be a float.")
+        latency = entry.get("latency_ms")
+        if not isinstance(latency, dict) or any(not isinstance(latency.get(k), float) for k in LATENCY_KEYS):
+            raise ValueError(f"results['policies']['{name}']['latency_ms'] needs float {LATENCY_KEYS}.")
+        if not isinstance(entry.get("train_samples_per_s"), float):
+            raise ValueError(f"results['policies']['{name}']['train_samples_per_s'] must be a float.")
+
+
+def markdown_table(results: dict) -> str:
+    def fmt(x, digits=1):
+        return "–" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
+
+    lines = [
+        "| policy | clean success % | clean avg max reward | clean steps to success | disturbed success % "
+        "| disturbed avg max reward | tick latency mean / p99 / max (ms) | train samples/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, e in results["policies"].items():
+        c, d, lat = e["clean"], e["disturbed"], e["latency_ms"]
+        lines.append(
+            f"| {name} | {fmt(c['pc_success'])} | {fmt(c['avg_max_reward'], 3)} | {fmt(c['mean_steps_success'])} "
+            f"| {fmt(d['pc_success'])} | {fmt(d['avg_max_reward'], 3)} "
+            f"| {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} | {fmt(e['train_samples_per_s'], 0)} |"
+        )
+    return "\n".join(lines)
+
+
+def write_results(results: dict, path: Path) -> None:
+    validate_results(results)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results, indent=1, allow_nan=True))
+    path.with_suffix(".md").write_text(markdown_table(results) + "\n")
