@@ -10,7 +10,6 @@ import torch.nn.functional as F  # noqa: N812
 from diffusers.schedulers.scheduling_ddim import DDIMScheduler
 from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.utils import populate_queues
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 from torch.optim.swa_utils import AveragedModel
@@ -186,7 +185,8 @@ class TDPPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Start a new episode: clear the observation history and the streaming state."""
-        self._queues = {key: deque(maxlen=self.config.n_obs_steps) for key in self.model.encoder.input_keys}
+        # Per-step observation features of the last n_obs_steps ticks: each observation is encoded once.
+        self._features: deque[Tensor] = deque(maxlen=self.config.n_obs_steps)
         self._tick = 0
         self._action: Tensor | None = None  # normalised action being streamed, (B, A)
         self._tau = 0.0
@@ -221,9 +221,8 @@ class TDPPolicy(PreTrainedPolicy):
                 f"Batch size changed from {self._action.shape[0]} to {batch_size} within an episode; "
                 "call reset() first."
             )
-        self._queues = populate_queues(self._queues, batch)
         model = self.inference_model
-        cond = model.encode(self._stacked_history())  # (B, D), shared by DDIM and streaming
+        cond = self._push_features(model, batch)  # (B, D), shared by DDIM and streaming
         mode = self.config.inference_mode
         boundary = self._tick % self.config.n_action_steps == 0
         if mode == "diffusion_only" or self._action is None or (boundary and mode != "stream_only"):
@@ -246,12 +245,11 @@ class TDPPolicy(PreTrainedPolicy):
         then the field integrated one tick at a time with that same observation (for chunk consumers such
         as LeRobot's async inference). Uses the queued history when ``select_action`` filled it, else the
         batch itself (single step or (B, n_obs_steps, ...))."""
-        if any(len(q) > 0 for q in self._queues.values()):
-            history = self._stacked_history()
-        else:
-            history = self._history_from_batch(batch)
         model = self.inference_model
-        cond = model.encode(history)  # (B, D)
+        if self._features:
+            cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
+        else:
+            cond = model.encode(self._history_from_batch(batch))  # (B, D)
         action = model.denoise(cond, noise=noise)  # (B, A)
         chunk = [action]
         for j in range(self.config.n_action_steps - 1):
@@ -260,8 +258,15 @@ class TDPPolicy(PreTrainedPolicy):
         return torch.stack(chunk, dim=1)  # (B, H_e, A)
 
     # ---- helpers -------------------------------------------------------------------------------------
-    def _stacked_history(self) -> dict[str, Tensor]:
-        return {key: torch.stack(list(q), dim=1) for key, q in self._queues.items()}  # (B, S, ...)
+    def _push_features(self, model: TDPModel, batch: dict[str, Tensor]) -> Tensor:
+        """Encode this tick's observation, append it to the feature history (filled with copies of the
+        first observation at an episode start, as LeRobot's queues do) and return the conditioning."""
+        current = {key: batch[key].unsqueeze(1) for key in model.encoder.input_keys}  # (B, 1, ...)
+        features = model.encoder.encode_steps(current)[:, 0]  # (B, per_step)
+        while len(self._features) < self.config.n_obs_steps - 1:
+            self._features.append(features)
+        self._features.append(features)
+        return torch.cat(list(self._features), dim=-1)  # (B, S·per_step)
 
     def _history_from_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         history = {}

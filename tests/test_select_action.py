@@ -105,11 +105,27 @@ def test_reset_starts_a_new_episode():
     for tick in range(3):
         policy.select_action(_obs(policy, seed=tick))
     policy.reset()
-    assert policy._tick == 0 and all(len(q) == 0 for q in policy._queues.values())
+    assert policy._tick == 0 and len(policy._features) == 0
     policy.select_action(_obs(policy, batch_size=5))  # a new batch size is fine after reset
     assert calls.log == ["denoise", "stream", "stream", "denoise"]
     with pytest.raises(ValueError, match="Batch size changed from 5 to 2"):
         policy.select_action(_obs(policy, batch_size=2))
+
+
+@pytest.mark.parametrize("features", [STATE_FEATURES, IMAGE_FEATURES], ids=["state", "image"])
+def test_per_tick_features_equal_encoding_the_whole_history(features):
+    """select_action encodes each observation once and keeps earlier features; the conditioning must equal
+    encoding the stacked observation history (first observation repeated at the episode start)."""
+    policy = _policy(features)
+    model = policy.inference_model
+    observations = [_obs(policy, seed=t) for t in range(3)]
+    for t, obs in enumerate(observations):
+        policy.select_action(obs)
+        previous = observations[max(t - 1, 0)]
+        history = {k: torch.stack([previous[k], obs[k]], dim=1) for k in obs}
+        with torch.no_grad():
+            expected = model.encode(history)
+        torch.testing.assert_close(torch.cat(list(policy._features), dim=-1), expected, atol=1e-5, rtol=1e-5)
 
 
 def test_predict_action_chunk_integrates_the_field_for_n_action_steps():

@@ -122,6 +122,11 @@ class ObservationEncoder(nn.Module):
         return self.vector_keys + self.image_keys + self.tactile_image_keys + self.tactile_vector_keys
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        return self.encode_steps(batch).flatten(start_dim=1)  # (B, S·per_step)
+
+    def encode_steps(self, batch: dict[str, Tensor]) -> Tensor:
+        """{key: (B, S, ...)} → per-step features (B, S, per_step). Steps are encoded independently, so a
+        rollout can encode each new observation once and keep the features of the earlier ones."""
         feats = [batch[k] for k in self.vector_keys]  # each (B, S, D)
         for k in self.image_keys + self.tactile_image_keys:
             images = batch[k]  # (B, S, C, H, W)
@@ -129,4 +134,4 @@ class ObservationEncoder(nn.Module):
             feats.append(encoded.unflatten(0, images.shape[:2]))  # (B, S, F)
         for k in self.tactile_vector_keys:
             feats.append(self.tactile_encoders[_module_key(k)](batch[k]))  # (B, S, F)
-        return torch.cat(feats, dim=-1).flatten(start_dim=1)  # (B, S·per_step)
+        return torch.cat(feats, dim=-1)  # (B, S, per_step)
