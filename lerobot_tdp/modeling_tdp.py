@@ -192,6 +192,12 @@ class TDPPolicy(PreTrainedPolicy):
         self._tau = 0.0
         self._chunk_cond: Tensor | None = None
 
+    def generate_model_card(self, dataset_repo_id, model_type, license, tags, cfg=None, dataset_meta=None):
+        """The TDP model card pushed by ``push_model_to_hub`` (see ``lerobot_tdp.hub``)."""
+        from .hub import build_model_card
+
+        return build_model_card(self.config, dataset_repo_id, license, tags, cfg=cfg, dataset_meta=dataset_meta)
+
     @property
     def inference_model(self) -> TDPModel:
         """The EMA weights when kept, else the trained ones."""
