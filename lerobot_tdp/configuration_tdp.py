@@ -107,6 +107,7 @@ class TDPConfig(PreTrainedConfig):
     use_group_norm: bool = True
     # Crop (H, W) of camera images: random during training, centred at inference. None: no crop.
     crop_shape: tuple[int, int] | None = (84, 84)
+    # Random crop in training (False: centre crop always).
     crop_is_random: bool = True
     # Keypoints of the spatial-softmax pooling; each image gives 2 × this many features.
     spatial_softmax_num_keypoints: int = 32
@@ -125,6 +126,7 @@ class TDPConfig(PreTrainedConfig):
     # EMA warm-up: decay = min(1 - (1 + step)^-ema_power, ema_max_decay) (Diffusion Policy's schedule).
     ema_power: float = 0.75
     ema_max_decay: float = 0.9999
+    # AdamW preset (Diffusion Policy's values): learning rate, betas, eps, weight decay, gradient-norm clip.
     optimizer_lr: float = 1e-4
     optimizer_betas: tuple[float, float] = (0.95, 0.999)
     optimizer_eps: float = 1e-8
