@@ -55,8 +55,7 @@ class Tier:
     widths: tuple[int, ...]
     lr: float
     warmup: int
-    eval_episodes: int
-    eval_batch_size: int
+    eval_episodes: int  # all run as one batch: lerobot 0.6.1's --eval.recording supports a single rollout
     episode_length: int = 300
     kick_first_step: int = 20
     kick_last_step: int = 150
@@ -67,12 +66,12 @@ class Tier:
 
 TIERS = {
     "smoke": Tier(episodes=3, steps=4, batch_size=4, widths=(32, 64), lr=1e-3, warmup=1, eval_episodes=2,
-                  eval_batch_size=2, episode_length=24, kick_first_step=3, kick_last_step=12, num_workers=0,
+                  episode_length=24, kick_first_step=3, kick_last_step=12, num_workers=0,
                   latency_ticks=16),
     "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
-                eval_episodes=50, eval_batch_size=10),
+                eval_episodes=50),
     "gpu": Tier(episodes=200, steps=60000, batch_size=256, widths=(256, 512, 1024), lr=1e-4, warmup=500,
-                eval_episodes=100, eval_batch_size=10, device="cuda", num_workers=8),
+                eval_episodes=100, device="cuda", num_workers=8),
 }
 
 # name → (trained run, lerobot-eval overrides). Inference variants reuse the run's weights.
@@ -124,16 +123,16 @@ def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool
     cmd = [
         str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", *overrides, *env_args,
         "--env.obs_type=environment_state_agent_pos", f"--env.episode_length={tier.episode_length}",
-        f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_batch_size}",
+        f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_episodes}",
         "--eval.use_async_envs=false", "--eval.recording=true", f"--policy.device={tier.device}",
         f"--seed={EVAL_SEED}", f"--output_dir={out}",
     ]
     run(cmd, out.with_suffix(".log"))
     info = json.loads((out / "eval_info.json").read_text())
     recording = next(out.rglob("meta/info.json")).parent.parent
-    if tier.eval_batch_size > 1:
-        recording = recording.parent
-    lengths = episode_lengths_from_recording(recording, tier.eval_episodes, tier.eval_batch_size)
+    if tier.eval_episodes > 1:
+        recording = recording.parent  # one dataset per sub-env: <recordings>/<task>/env_i
+    lengths = episode_lengths_from_recording(recording, tier.eval_episodes, tier.eval_episodes)
     return scores_from_eval(info, lengths)
 
 
