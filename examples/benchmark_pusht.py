@@ -24,13 +24,13 @@ import json
 import os
 import platform
 import shlex
+import shutil
 import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
 
 from lerobot_tdp.benchmarks import (
     episode_lengths_from_recording,
@@ -195,8 +195,6 @@ def main() -> None:
         for condition in ("clean", "disturbed"):
             out = work / "eval" / f"{name}_{condition}"
             if out.exists():
-                import shutil
-
                 shutil.rmtree(out)
             entry[condition] = evaluate(checkpoint, overrides, tier, condition == "disturbed", out)
         entry["latency_ms"] = latency(checkpoint, overrides, tier.latency_ticks)

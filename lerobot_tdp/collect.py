@@ -17,7 +17,7 @@ import multiprocessing as mp
 import shutil
 import sys
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import draccus

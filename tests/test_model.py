@@ -86,7 +86,7 @@ def test_forward_on_real_dataset_is_finite_and_optimisation_lowers_both_losses(t
     before = losses()
     assert all(torch.isfinite(torch.tensor(v)) for v in before.values())
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-3)
-    for step in range(80):
+    for _ in range(80):
         loss, _ = policy(batch)
         opt.zero_grad()
         loss.backward()

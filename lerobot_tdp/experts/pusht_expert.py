@@ -178,7 +178,7 @@ class PushTExpert:
                 self._queue.extend(self._push_targets(push, block_pose, self._last_target))
                 self._pending_push = None
             else:
-                push = self._search(agent_pos, agent_vel, block_pose)
+                push = self._search(block_pose)
                 start = self._start_point(push, block_pose)
                 self._queue.extend(self._approach_targets(self._last_target, start, block_pose))
                 self._pending_push = push
@@ -256,7 +256,7 @@ class PushTExpert:
         steps = approach_steps if approach_steps is not None else self._approach_steps(self._last_target, start, block_pose)
         return (math.log(cost0) - math.log(cost)) / (steps + len(targets) + 4)
 
-    def _search(self, agent_pos, agent_vel, block_pose) -> Push:
+    def _search(self, block_pose) -> Push:
         sim, cost0 = PushTPhysics(), max(pose_cost(block_pose), 1e-3)
         max_len = self._max_length(block_pose)
         pool = [Push(self.rng.uniform(0, PERIMETER), self.rng.uniform(-0.7, 0.7), self.rng.uniform(2.0, max_len))
