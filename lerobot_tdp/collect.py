@@ -111,9 +111,8 @@ def collect(cfg: CollectConfig) -> Path:
 
     task: Task = get_task(cfg.task)
     root = cfg.root
-    if root.exists():
-        if not cfg.overwrite:
-            raise FileExistsError(f"--root={root} already exists; pass --overwrite=true to replace it.")
+    if root.exists() and not cfg.overwrite:
+        raise FileExistsError(f"--root={root} already exists; pass --overwrite=true to replace it.")
     staging = root.with_name(root.name + ".partial")
     if staging.exists():
         shutil.rmtree(staging)

@@ -121,10 +121,6 @@ class PushTPhysics:
     def block_pose(self) -> np.ndarray:
         return np.array([self.block.position.x, self.block.position.y, self.block.angle])
 
-    @property
-    def agent_pos(self) -> np.ndarray:
-        return np.array(self.agent.position)
-
 
 @dataclass
 class Push:
@@ -174,7 +170,7 @@ class PushTExpert:
             self._last_target = agent_pos.copy()
         if not self._queue:
             if self._pending_push is not None:  # arrived: re-optimise the push from the exact state
-                push = self._refine(self._pending_push, agent_pos, agent_vel, block_pose, self._last_target)
+                push = self._refine(self._pending_push, agent_pos, agent_vel, block_pose)
                 self._queue.extend(self._push_targets(push, block_pose, self._last_target))
                 self._pending_push = None
             else:
@@ -263,7 +259,7 @@ class PushTExpert:
                 for _ in range(self.n_random)]
         return self._cem(pool, sim, block_pose, cost0, max_len, approach_steps=None)
 
-    def _refine(self, push: Push, agent_pos, agent_vel, block_pose, start_target) -> Push:
+    def _refine(self, push: Push, agent_pos, agent_vel, block_pose) -> Push:
         """Re-optimise around ``push`` from the exact agent state (the target now sits at the start point)."""
         sim, cost0 = PushTPhysics(), max(pose_cost(block_pose), 1e-3)
         max_len = self._max_length(block_pose)
