@@ -25,19 +25,17 @@ import os
 import platform
 import shlex
 import shutil
-import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-
 from lerobot_tdp.benchmarks import (
     episode_lengths_from_recording,
     markdown_table,
+    run_cli,
     scores_from_eval,
-    summarise_ms,
-    tick_latencies,
+    checkpoint_tick_latency,
     train_samples_per_s,
     write_results,
 )
@@ -88,20 +86,6 @@ POLICIES = {
 EVAL_SEED = 100000
 
 
-def run(cmd: list[str], log_path: Path) -> tuple[str, float]:
-    """Run a CLI, tee its output to ``log_path``; return the output and the child's peak RSS in MB."""
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
-    log_path.parent.mkdir(parents=True, exist_ok=True)
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
-        _, status, usage = os.wait4(proc.pid, 0)
-    output = log_path.read_text()
-    code = os.waitstatus_to_exitcode(status)
-    if code != 0:
-        raise RuntimeError(f"{shlex.join(cmd)} exited {code}; see {log_path}:\n{output[-3000:]}")
-    return output, usage.ru_maxrss / 1024
-
-
 def train_args(kind: str, tier: Tier, data: Path, out: Path) -> list[str]:
     widths = "[" + ",".join(map(str, tier.widths)) + "]"
     common = [
@@ -127,27 +111,13 @@ def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool
         "--eval.use_async_envs=false", "--eval.recording=true", f"--policy.device={tier.device}",
         f"--seed={EVAL_SEED}", f"--output_dir={out}",
     ]
-    run(cmd, out.with_suffix(".log"))
+    run_cli(cmd, out.with_suffix(".log"))
     info = json.loads((out / "eval_info.json").read_text())
     recording = next(out.rglob("meta/info.json")).parent.parent
     if tier.eval_episodes > 1:
         recording = recording.parent  # one dataset per sub-env: <recordings>/<task>/env_i
     lengths = episode_lengths_from_recording(recording, tier.eval_episodes, tier.eval_episodes)
     return scores_from_eval(info, lengths)
-
-
-def latency(checkpoint: Path, overrides: list[str], ticks: int) -> dict[str, float]:
-    import torch
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class
-
-    torch.set_num_threads(1)
-    cli = [o for o in overrides if o.startswith("--policy.")]
-    config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=[o.replace("--policy.", "--") for o in cli])
-    config.device = "cpu"
-    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
-    seconds, _ = tick_latencies(policy, INPUT_SHAPES, ticks)
-    return {k: v for k, v in summarise_ms(seconds).items() if k in ("mean", "p99", "max")}
 
 
 def main() -> None:
@@ -168,7 +138,7 @@ def main() -> None:
 
     data = work / "data"
     if not (data / "meta" / "collection.json").exists():
-        run([str(BIN / "lerobot-tdp-collect"), "--task=pusht", "--obs_type=state", f"--num_episodes={tier.episodes}",
+        run_cli([str(BIN / "lerobot-tdp-collect"), "--task=pusht", "--obs_type=state", f"--num_episodes={tier.episodes}",
              "--seed=0", f"--root={data}", "--num_workers=2", "--overwrite=true"], work / "collect.log")
     collection = json.loads((data / "meta" / "collection.json").read_text())
 
@@ -181,7 +151,7 @@ def main() -> None:
             if out.exists():
                 raise FileExistsError(f"{out} holds an unfinished run; remove it or finish it with --resume=true.")
             t0 = time.time()
-            log, peak = run([str(BIN / "lerobot-train"), *train_args(kind, tier, data, out)], log_path)
+            _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(kind, tier, data, out)], log_path)
             (work / "train" / f"{kind}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
         stats = json.loads((work / "train" / f"{kind}.json").read_text())
         runs[kind] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
@@ -197,7 +167,7 @@ def main() -> None:
             if out.exists():
                 shutil.rmtree(out)
             entry[condition] = evaluate(checkpoint, overrides, tier, condition == "disturbed", out)
-        entry["latency_ms"] = latency(checkpoint, overrides, tier.latency_ticks)
+        entry["latency_ms"] = checkpoint_tick_latency(checkpoint, overrides, INPUT_SHAPES, tier.latency_ticks)
         entry["train_samples_per_s"] = runs[kind]["samples_per_s"]
         entry["train_peak_rss_mb"] = runs[kind]["peak_rss_mb"]
         policies[name] = entry

@@ -32,10 +32,19 @@ else
   rm -rf "$VENV"
   "$PY" -m venv "$VENV"
 fi
+# Headless MuJoCo rendering (tactile task cameras, rollout videos) uses EGL: Debian's libegl1 + libgl1-mesa-dri.
+if command -v dpkg >/dev/null 2>&1 && ! dpkg -s libegl1 libgl1-mesa-dri >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "setup: installing libegl1 libgl1-mesa-dri (headless MuJoCo rendering)"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1-mesa-dri >/dev/null
+  else
+    echo "setup: warning: libegl1 / libgl1-mesa-dri missing; camera rendering needs them (apt-get install libegl1 libgl1-mesa-dri)." >&2
+  fi
+fi
 "$VENV/bin/python" -m pip install -q --upgrade pip
 "$VENV/bin/python" -m pip install -q -e ".[test]"
 # Rollout videos and MuJoCo rendering need no display; report what lerobot will decode with.
 "$VENV/bin/python" - <<'PY'
 import importlib.metadata as md
-print("setup: installed", ", ".join(f"{n} {md.version(n)}" for n in ("lerobot_policy_tdp", "lerobot", "torch", "gym-pusht")))
+print("setup: installed", ", ".join(f"{n} {md.version(n)}" for n in ("lerobot_policy_tdp", "lerobot", "torch", "gym-pusht", "mujoco")))
 PY

@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import shlex
+import subprocess
 import time
 from pathlib import Path
 
@@ -13,6 +16,22 @@ import torch
 
 SCORE_KEYS = ("pc_success", "avg_max_reward", "mean_steps_success")
 LATENCY_KEYS = ("mean", "p99", "max")
+
+
+# ---- running the CLIs -------------------------------------------------------------------------------------
+def run_cli(cmd: list[str], log_path: Path) -> tuple[str, float]:
+    """Run a CLI offline, writing its output to ``log_path``; return the output and the child's peak RSS (MB).
+    A non-zero exit raises with the command and the log's tail."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
+        _, status, usage = os.wait4(proc.pid, 0)
+    output = log_path.read_text()
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        raise RuntimeError(f"{shlex.join(cmd)} exited {code}; see {log_path}:\n{output[-3000:]}")
+    return output, usage.ru_maxrss / 1024
 
 
 # ---- latency ---------------------------------------------------------------------------------------------
@@ -39,6 +58,22 @@ def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
     ms = np.asarray(seconds) * 1e3
     return {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
             "max": float(ms.max())}
+
+
+def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], input_shapes: dict[str, tuple],
+                            ticks: int) -> dict[str, float]:
+    """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU), with the same
+    ``--policy.*`` overrides lerobot-eval got. Inputs the policy does not use are ignored by it."""
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+
+    torch.set_num_threads(1)
+    cli = [o.replace("--policy.", "--") for o in overrides if o.startswith("--policy.")]
+    config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=cli)
+    config.device = "cpu"
+    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
+    seconds, _ = tick_latencies(policy, input_shapes, ticks)
+    return {k: v for k, v in summarise_ms(seconds).items() if k in LATENCY_KEYS}
 
 
 # ---- metrics from CLI outputs --------------------------------------------------------------------------------

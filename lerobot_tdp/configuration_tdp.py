@@ -119,6 +119,9 @@ class TDPConfig(PreTrainedConfig):
     # Hidden and output sizes of the tactile-vector MLP.
     tactile_mlp_hidden_dim: int = 256
     tactile_feature_dim: int = 64
+    # Dataset observation keys the policy does not get (ablations, e.g. '["observation.tactile"]' to train
+    # a tactile-blind policy on a visual-tactile dataset). They are removed from `input_features`.
+    drop_input_features: list[str] = field(default_factory=list)
 
     # --- Training ----------------------------------------------------------------------------------------
     # Keep an exponential moving average of the weights and act with it.
@@ -212,6 +215,17 @@ class TDPConfig(PreTrainedConfig):
             for k, ft in self.input_features.items()
             if ft.type in (FeatureType.STATE, FeatureType.ENV) and k not in self.tactile_features
         }
+
+    def apply_drop_input_features(self, dataset_keys: set[str] | None = None) -> None:
+        """Remove ``drop_input_features`` from ``input_features``. A saved config has already lost them; a key
+        that the training dataset (``dataset_keys``, when known) does not have either is a typo: error."""
+        for key in self.drop_input_features:
+            if key in self.input_features:
+                del self.input_features[key]
+            elif dataset_keys is not None and key not in dataset_keys:
+                raise ValueError(
+                    f"`drop_input_features` names '{key}', which is not a dataset feature: {sorted(dataset_keys)}."
+                )
 
     def validate_features(self) -> None:
         if not self.input_features:

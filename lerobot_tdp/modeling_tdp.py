@@ -158,8 +158,9 @@ class TDPPolicy(PreTrainedPolicy):
     config_class = TDPConfig
     name = "tdp"
 
-    def __init__(self, config: TDPConfig, **kwargs):
+    def __init__(self, config: TDPConfig, dataset_meta=None, **kwargs):
         super().__init__(config)
+        config.apply_drop_input_features(set(dataset_meta.features) if dataset_meta is not None else None)
         config.validate_features()
         self.config = config
         self.model = TDPModel(config)

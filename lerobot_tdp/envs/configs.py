@@ -1,13 +1,15 @@
 """LeRobot env types provided by this package (registered when ``lerobot_tdp`` is imported, which LeRobot's
-CLIs do through the plugin loader): ``--env.type=pusht_disturbed``."""
+CLIs do through the plugin loader): ``--env.type=pusht_disturbed`` and ``--env.type=tactile_grasp``."""
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gymnasium as gym
+from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig, PushtEnv
+from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from .disturbances import KickSchedule, PushTKickWrapper
 from .pusht import TASK_DESCRIPTION
@@ -60,4 +62,69 @@ class PushtDisturbedEnv(PushtEnv):
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
         factory = functools.partial(make_kicked_pusht, self.gym_kwargs, self.schedule, self.disable_env_checker)
+        return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}
+
+
+def make_tactile_grasp(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
+    """One TactileGrasp env behind gymnasium's TimeLimit (lerobot-eval reads ``_max_episode_steps``).
+    Module-level so that AsyncVectorEnv's forkserver workers can build it."""
+    from . import tactile_grasp
+
+    tactile_grasp.register()
+    return gym.make(tactile_grasp.GYM_ID, max_episode_steps=max_episode_steps, disable_env_checker=True, **gym_kwargs)
+
+
+@EnvConfig.register_subclass("tactile_grasp")
+@dataclass
+class TactileGraspEnvConfig(EnvConfig):
+    """The MuJoCo fragile grasp-and-lift task (``lerobot_tdp/TactileGrasp-v0``): proprioception
+    (``observation.state``), dense tactile pads (``observation.tactile``) and, with
+    ``obs_type=pixels_agent_pos``, cameras ``observation.images.top`` / ``observation.images.wrist``."""
+
+    task: str | None = "TactileGrasp-v0"
+    fps: int = 50
+    episode_length: int = 300
+    # "agent_pos" (proprioception + tactile) or "pixels_agent_pos" (+ the two cameras).
+    obs_type: str = "agent_pos"
+    render_mode: str = "rgb_array"
+    # Side of the square camera images in observations.
+    image_size: int = 96
+    # Side of the square frames of rollout videos (lerobot-eval --eval.n_episodes_to_render...).
+    visualization_size: int = 256
+    # Taxel grid per pad (width, height): 2 × 3 × w × h tactile values.
+    taxels: tuple[int, int] = (16, 24)
+    # Extra downward pull on the box during the lift (reactivity test).
+    disturbance: bool = False
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        from .tactile_grasp import CAMERAS, OBS_TYPES
+
+        if self.obs_type not in OBS_TYPES:
+            raise ValueError(f"--env.obs_type={self.obs_type!r} is not one of {OBS_TYPES}.")
+        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(8,)),
+            "tactile": PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,)),
+        }
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "tactile": "observation.tactile"}
+        if self.obs_type == "pixels_agent_pos":
+            for cam in CAMERAS:
+                self.features[f"pixels/{cam}"] = PolicyFeature(
+                    type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)
+                )
+                self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "obs_type": self.obs_type, "render_mode": self.render_mode, "image_size": self.image_size,
+            "taxels": tuple(self.taxels), "disturbance": self.disturbance,
+            "visualization_size": self.visualization_size,
+        }
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        factory = functools.partial(make_tactile_grasp, self.gym_kwargs, self.episode_length)
         return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}

@@ -37,7 +37,13 @@ def _pusht() -> Task:
     return PushTTask()
 
 
-TASKS = {"pusht": _pusht}
+def _tactile_grasp() -> Task:
+    from .tactile_grasp import TactileGraspTask
+
+    return TactileGraspTask()
+
+
+TASKS = {"pusht": _pusht, "tactile_grasp": _tactile_grasp}
 
 
 def get_task(name: str) -> Task:

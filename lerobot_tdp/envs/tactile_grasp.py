@@ -1,0 +1,414 @@
+"""Fragile grasp-and-lift in MuJoCo, where the grip force must be found by touch.
+
+A slide gripper (hand x/y/z position-controlled, two coupled fingers squeezed by a force motor) must lift a
+box by 5 cm. Each episode hides the box's mass, friction and crush force: the squeeze force that holds it is
+``F_req = m·g / (2·μ)`` (two pads, Coulomb friction), and the box is crushed, ending the episode as a failure,
+if the commanded squeeze ever exceeds ``crush = F_req · U(1.3, 2.5)``. No fixed force works for most boxes;
+a slip-reactive grip does. Both finger pads carry MuJoCo's dense ``tactile`` sensor (penetration depth and two
+tangential slip velocities per taxel).
+
+Gymnasium id ``lerobot_tdp/TactileGrasp-v0`` (registered on ``import lerobot_tdp``). Observation keys are the
+ones LeRobot's ``preprocess_observation`` maps: ``agent_pos`` → ``observation.state`` (8: hand xyz, hand
+velocity xyz, finger closure, squeeze force), ``tactile`` → ``observation.tactile`` (2 pads × 3 channels ×
+taxels; 2 × 3 × 16 × 24 = 2,304 by default; depth in mm, slip in cm/s), and with ``obs_type="pixels_agent_pos"``
+``pixels`` → ``observation.images.top`` / ``observation.images.wrist`` (RGB, rendered headless with EGL).
+Action (4): hand target x, y, z (m) and squeeze force (N; negative opens the fingers).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from . import TACTILE_GRASP_ID as GYM_ID  # noqa: F401  (re-exported)
+from . import register_gym_envs as register  # noqa: F401
+
+TASK_DESCRIPTION = "Grasp the fragile box and lift it 5 cm without crushing it."
+FPS = 50
+SUBSTEPS = 10  # 10 × 2 ms physics steps per 20 ms control tick
+MAX_EPISODE_STEPS = 300
+OBS_TYPES = ("agent_pos", "pixels_agent_pos")
+CAMERAS = ("top", "wrist")
+GRAVITY = 9.81
+LIFT_SUCCESS = 0.05  # m the box must rise
+HAND_HOME = np.array([0.0, 0.0, 0.10])
+HAND_LOW = np.array([-0.08, -0.08, 0.0])
+HAND_HIGH = np.array([0.08, 0.08, 0.16])
+GRIP_RANGE = (-5.0, 20.0)  # N
+PAD_HALF = (0.012, 0.02)  # taxel area half extents (m) along y (width) and z (height)
+FINGER_OPEN_X = 0.045  # inner pad face |x| with the fingers fully open
+DEPTH_SCALE = 1e3  # m → mm
+SLIP_SCALE = 1e2  # m/s → cm/s
+
+
+@dataclass(frozen=True)
+class HiddenObject:
+    """Per-episode box parameters a policy cannot observe directly."""
+
+    mass: float  # kg
+    friction: float  # sliding friction coefficient (the pads' is lower, so this one governs)
+    half_width: float  # m, half the box size along the closing axis
+    crush_factor: float  # crush force / required force
+    xy: tuple[float, float]  # initial box position
+    pull_fraction: float  # disturbance: extra downward load as a fraction of m·g (0 without disturbance)
+    pull_lift: float  # disturbance starts once the box is this high (m)
+
+    @property
+    def required_force(self) -> float:
+        """Squeeze per pad that holds the box (and the disturbance's load) by friction: (1 + pull)·m·g / 2μ."""
+        return (1.0 + self.pull_fraction) * self.mass * GRAVITY / (2.0 * self.friction)
+
+    @property
+    def crush_force(self) -> float:
+        return self.crush_factor * self.required_force
+
+
+def sample_hidden_object(rng: np.random.Generator, disturbance: bool) -> HiddenObject:
+    """Draw a box. The disturbance's numbers are drawn in both modes so that the other fields match per seed."""
+    mass = rng.uniform(0.05, 0.5)
+    friction = rng.uniform(0.3, 1.0)
+    half_width = rng.uniform(0.017, 0.023)
+    crush_factor = rng.uniform(1.3, 2.5)
+    xy = tuple(rng.uniform(-0.005, 0.005, size=2))
+    pull_fraction = rng.uniform(0.15, 0.25)
+    pull_lift = rng.uniform(0.01, 0.03)
+    return HiddenObject(mass, friction, half_width, crush_factor, xy, pull_fraction if disturbance else 0.0, pull_lift)
+
+
+def build_mjcf(taxels: tuple[int, int] = (16, 24), image_size: int = 96) -> str:
+    """The scene. Taxel grids lie on non-colliding 'skin' geoms placed on the pads' inner faces: MuJoCo's
+    tactile sensor puts the mesh vertices in the sensor geom's frame and reads while its body is in contact."""
+    nw, nh = taxels
+    # The compiled plate spans ±scale·(n−1)/n; choose scales so the taxels span the pad face exactly.
+    sx, sy = PAD_HALF[0] * nw / (nw - 1), PAD_HALF[1] * nh / (nh - 1)
+    pad = f'type="box" size="0.004 {PAD_HALF[0] + 0.002} {PAD_HALF[1] + 0.002}" friction="0.1 0.005 0.0001"'
+    skin = f'type="box" size="0.0005 {PAD_HALF[0]} {PAD_HALF[1]}" contype="0" conaffinity="0" mass="0.001" group="3"'
+    return f"""
+<mujoco model="tactile_grasp">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" cone="elliptic" impratio="10" integrator="implicitfast"/>
+  <visual>
+    <quality shadowsize="0" offsamples="0"/>
+    <global offwidth="{image_size}" offheight="{image_size}"/>
+    <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/>
+  </visual>
+  <asset>
+    <mesh name="taxels" builtin="plate" params="{nw} {nh}" scale="{sx:.6f} {sy:.6f} 1"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.75 0.75 0.72" rgb2="0.6 0.6 0.58" width="64" height="64"/>
+    <material name="table" texture="grid" texrepeat="6 6"/>
+  </asset>
+  <worldbody>
+    <geom name="table" type="plane" size="0.25 0.25 0.01" material="table"/>
+    <camera name="top" pos="0.0 -0.36 0.19" xyaxes="1 0 0 0 0.35 0.94" fovy="42"/>
+    <body name="object" pos="0 0 0.025">
+      <freejoint name="object"/>
+      <geom name="object" type="box" size="0.02 0.01 0.025" mass="0.2" friction="0.6 0.005 0.0001" rgba="0.85 0.35 0.2 1"/>
+    </body>
+    <body name="hand" gravcomp="1">
+      <joint name="hand_x" type="slide" axis="1 0 0" damping="5"/>
+      <joint name="hand_y" type="slide" axis="0 1 0" damping="5"/>
+      <joint name="hand_z" type="slide" axis="0 0 1" damping="5"/>
+      <geom name="palm" type="box" size="0.06 0.02 0.008" pos="0 0 0.045" mass="0.4" rgba="0.45 0.45 0.5 1"/>
+      <camera name="wrist" pos="0 -0.075 0.075" xyaxes="1 0 0 0 0.45 0.89" fovy="75"/>
+      <body name="finger_left" pos="{-FINGER_OPEN_X - 0.004} 0 0" gravcomp="1">
+        <joint name="finger_left" type="slide" axis="1 0 0" range="0 0.03" damping="2"/>
+        <geom name="pad_left" {pad} mass="0.05" rgba="0.2 0.2 0.22 1"/>
+        <geom name="skin_left" {skin} pos="0.004 0 0"/>
+      </body>
+      <body name="finger_right" pos="{FINGER_OPEN_X + 0.004} 0 0" gravcomp="1">
+        <joint name="finger_right" type="slide" axis="-1 0 0" range="0 0.03" damping="2"/>
+        <geom name="pad_right" {pad} mass="0.05" rgba="0.2 0.2 0.22 1"/>
+        <geom name="skin_right" {skin} pos="-0.004 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <joint joint1="finger_left" joint2="finger_right" polycoef="0 1 0 0 0"/>
+  </equality>
+  <tendon>
+    <fixed name="grip"><joint joint="finger_left" coef="1"/><joint joint="finger_right" coef="1"/></fixed>
+  </tendon>
+  <actuator>
+    <position name="hand_x" joint="hand_x" kp="3000" kv="120" ctrlrange="{HAND_LOW[0]} {HAND_HIGH[0]}"/>
+    <position name="hand_y" joint="hand_y" kp="3000" kv="120" ctrlrange="{HAND_LOW[1]} {HAND_HIGH[1]}"/>
+    <position name="hand_z" joint="hand_z" kp="3000" kv="120" ctrlrange="{HAND_LOW[2]} {HAND_HIGH[2]}"/>
+    <motor name="grip" tendon="grip" gear="1" ctrlrange="{GRIP_RANGE[0]} {GRIP_RANGE[1]}"/>
+  </actuator>
+  <sensor>
+    <tactile name="tactile_left" geom="skin_left" mesh="taxels"/>
+    <tactile name="tactile_right" geom="skin_right" mesh="taxels"/>
+  </sensor>
+</mujoco>
+"""
+
+
+class TactileGraspEnv(gym.Env):
+    """See the module docstring. ``disturbance=True`` adds, once the box has risen ``pull_lift``, a constant
+    downward pull of 15–25 % of its weight (the crush force scales with it, so the task stays feasible)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
+
+    def __init__(
+        self,
+        obs_type: str = "agent_pos",
+        render_mode: str | None = "rgb_array",
+        image_size: int = 96,
+        taxels: tuple[int, int] = (16, 24),
+        disturbance: bool = False,
+        visualization_size: int = 256,
+    ):
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"obs_type={obs_type!r} is not one of {OBS_TYPES}.")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r}; only 'rgb_array' (or None) is supported.")
+        if len(taxels) != 2 or min(taxels) < 2:
+            raise ValueError(f"taxels must be two grid sizes >= 2, got {taxels}.")
+        self.obs_type, self.render_mode, self.image_size = obs_type, render_mode, image_size
+        self.taxels, self.disturbance, self.visualization_size = tuple(taxels), disturbance, visualization_size
+        self.task = self.task_description = TASK_DESCRIPTION
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
+        self.data = mujoco.MjData(self.model)
+        self._ids()
+        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        obs = {
+            "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
+            "tactile": spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
+        }
+        if obs_type == "pixels_agent_pos":
+            obs["pixels"] = spaces.Dict(
+                {c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS}
+            )
+        self.observation_space = spaces.Dict(obs)
+        low = np.array([*HAND_LOW, GRIP_RANGE[0]], np.float32)
+        high = np.array([*HAND_HIGH, GRIP_RANGE[1]], np.float32)
+        self.action_space = spaces.Box(low, high, dtype=np.float32)
+        self._renderer: mujoco.Renderer | None = None
+        self._viz_renderer: mujoco.Renderer | None = None
+        self.hidden: HiddenObject | None = None
+
+    def _ids(self):
+        m = self.model
+        self._object_body = m.body("object").id
+        self._object_geom = m.geom("object").id
+        self._unit_inertia = m.body_inertia[self._object_body].copy() / m.body_mass[self._object_body]
+        self._object_qpos = m.jnt_qposadr[m.joint("object").id]
+        self._hand_qpos = [m.jnt_qposadr[m.joint(n).id] for n in ("hand_x", "hand_y", "hand_z")]
+        self._hand_qvel = [m.jnt_dofadr[m.joint(n).id] for n in ("hand_x", "hand_y", "hand_z")]
+        self._finger_qpos = m.jnt_qposadr[m.joint("finger_left").id]
+        self._pad_geoms = {m.geom("pad_left").id, m.geom("pad_right").id}
+        self._sensor_adr = [m.sensor(n).adr[0] for n in ("tactile_left", "tactile_right")]
+        self._sensor_dim = int(m.sensor("tactile_left").dim[0])
+
+    # --- gymnasium API -------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.hidden = sample_hidden_object(self.np_random, self.disturbance)
+        hand_start = HAND_HOME + np.array([*self.np_random.uniform(-0.01, 0.01, 2), 0.0])
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        m.body_mass[self._object_body] = self.hidden.mass
+        m.body_inertia[self._object_body] = self._unit_inertia * self.hidden.mass  # same shape, new mass
+        m.geom_friction[self._object_geom, 0] = self.hidden.friction
+        m.geom_size[self._object_geom, 0] = self.hidden.half_width
+        m.geom_aabb[self._object_geom, 3:] = m.geom_size[self._object_geom]  # collision bounds follow the size
+        m.geom_rbound[self._object_geom] = float(np.linalg.norm(m.geom_size[self._object_geom]))
+        d.qpos[self._object_qpos:self._object_qpos + 3] = [*self.hidden.xy, 0.025]
+        d.qpos[self._hand_qpos] = hand_start
+        d.ctrl[:3] = hand_start
+        d.ctrl[3] = GRIP_RANGE[0] / 5  # gently open
+        mujoco.mj_forward(m, d)
+        self._object_z0 = float(d.xpos[self._object_body, 2])
+        self._peak_grip = 0.0
+        self._pulling = False
+        self._crushed = False
+        return self._observation(), self._info()
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (4,):
+            raise ValueError(f"action must have shape (4,) = [x, y, z, grip], got {action.shape}.")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action has non-finite values: {action}.")
+        m, d = self.model, self.data
+        d.ctrl[:] = np.clip(action, self.action_space.low, self.action_space.high)
+        self._peak_grip = max(self._peak_grip, float(d.ctrl[3]))
+        if self.disturbance and not self._pulling and self.lift >= self.hidden.pull_lift:
+            self._pulling = True
+            d.xfrc_applied[self._object_body, 2] = -self.hidden.pull_fraction * self.hidden.mass * GRAVITY
+        # Sensors are computed on the last substep only (they are the costly part of a step).
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        mujoco.mj_step(m, d, nstep=SUBSTEPS - 1)
+        m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        mujoco.mj_step(m, d)
+        self._crushed = self._crushed or self._peak_grip > self.hidden.crush_force
+        success = self.is_success
+        terminated = success or self._crushed
+        reward = 0.0 if self._crushed else float(np.clip(self.lift / LIFT_SUCCESS, 0.0, 1.0))
+        return self._observation(), reward, terminated, False, self._info()
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._viz_renderer is None:
+            self._viz_renderer = mujoco.Renderer(self.model, self.visualization_size, self.visualization_size)
+        self._viz_renderer.update_scene(self.data, camera="top")
+        return self._viz_renderer.render()
+
+    def close(self):
+        for r in (self._renderer, self._viz_renderer):
+            if r is not None:
+                r.close()
+        self._renderer = self._viz_renderer = None
+
+    # --- state ---------------------------------------------------------------------------------------
+    @property
+    def lift(self) -> float:
+        return float(self.data.xpos[self._object_body, 2]) - self._object_z0
+
+    @property
+    def is_success(self) -> bool:
+        return not self._crushed and self.lift >= LIFT_SUCCESS and self.both_pads_touch()
+
+    def pad_contacts(self) -> tuple[bool, bool]:
+        left, right = self.model.geom("pad_left").id, self.model.geom("pad_right").id
+        touching = set()
+        for c in self.data.contact[: self.data.ncon]:
+            pair = {int(c.geom1), int(c.geom2)}
+            if self._object_geom in pair:
+                touching |= pair & self._pad_geoms
+        return left in touching, right in touching
+
+    def both_pads_touch(self) -> bool:
+        return all(self.pad_contacts())
+
+    def tactile_readings(self) -> np.ndarray:
+        """(2, 3, nh, nw): per pad, [depth (mm), slip_a (cm/s), slip_b (cm/s)] over the taxel grid."""
+        n = self._sensor_dim // 3
+        nw, nh = self.taxels
+        pads = []
+        for adr in self._sensor_adr:
+            raw = self.data.sensordata[adr:adr + 3 * n].reshape(3, nh, nw)
+            pads.append(raw * np.array([DEPTH_SCALE, SLIP_SCALE, SLIP_SCALE])[:, None, None])
+        return np.stack(pads)
+
+    def slip_speed(self) -> float:
+        """Sliding speed (cm/s) of the box over the pads: per pad, the norm of the mean slip vector over the
+        taxels in contact (averaging cancels the taxel-level jitter), then the mean over touching pads."""
+        speeds = []
+        for pad in self.tactile_readings():
+            touching = pad[0] > 0
+            if touching.any():
+                speeds.append(float(np.hypot(pad[1][touching].mean(), pad[2][touching].mean())))
+        return float(np.mean(speeds)) if speeds else 0.0
+
+    def _proprio(self) -> np.ndarray:
+        d = self.data
+        closure = d.qpos[self._finger_qpos]
+        return np.array([*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]], np.float32)
+
+    def _observation(self) -> dict:
+        obs = {"agent_pos": self._proprio(), "tactile": self.tactile_readings().reshape(-1).astype(np.float32)}
+        if self.obs_type == "pixels_agent_pos":
+            obs["pixels"] = self._camera_images()
+        return obs
+
+    def _camera_images(self) -> dict[str, np.ndarray]:
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+        images = {}
+        for cam in CAMERAS:
+            self._renderer.update_scene(self.data, camera=cam)
+            images[cam] = self._renderer.render().copy()
+        return images
+
+    def _info(self) -> dict:
+        return {
+            "is_success": self.is_success,
+            "crushed": self._crushed,
+            "lift": self.lift,
+            "peak_grip_force": self._peak_grip,
+            "disturbed": self._pulling,
+        }
+
+
+
+# --- demonstrations (lerobot-tdp-collect --task=tactile_grasp) -------------------------------------------
+COLLECT_OBS_TYPES = {"state": "agent_pos", "image": "pixels_agent_pos"}
+STATE_NAMES = ["hand_x", "hand_y", "hand_z", "hand_vx", "hand_vy", "hand_vz", "finger_closure", "grip_force"]
+ACTION_NAMES = ["target_x", "target_y", "target_z", "grip_force"]
+
+
+def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
+    """Env observation → LeRobot dataset keys (as LeRobot's preprocess_observation maps them)."""
+    frame = {
+        "observation.state": np.asarray(obs["agent_pos"], dtype=np.float32),
+        "observation.tactile": np.asarray(obs["tactile"], dtype=np.float32),
+    }
+    for cam, image in obs.get("pixels", {}).items():
+        frame[f"observation.images.{cam}"] = np.asarray(image, dtype=np.uint8)
+    return frame
+
+
+class TactileGraspTask:
+    name = "tactile_grasp"
+    fps = FPS
+    description = TASK_DESCRIPTION
+    obs_types = tuple(COLLECT_OBS_TYPES)
+
+    def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24)):
+        self.image_size, self.taxels = image_size, taxels
+
+    def check_obs_type(self, obs_type: str) -> None:
+        if obs_type not in self.obs_types:
+            raise ValueError(
+                f"--obs_type={obs_type!r} is not available for tactile_grasp; choose one of {self.obs_types}."
+            )
+
+    def features(self, obs_type: str) -> dict:
+        self.check_obs_type(obs_type)
+        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        features = {
+            "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+            "observation.tactile": {"dtype": "float32", "shape": (n_tactile,), "names": None},
+            "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES},
+        }
+        if obs_type == "image":
+            for cam in CAMERAS:
+                features[f"observation.images.{cam}"] = {
+                    "dtype": "image", "shape": (self.image_size, self.image_size, 3),
+                    "names": ["height", "width", "channel"],
+                }
+        return features
+
+    def make_env(self, obs_type: str, disturbance: bool = False) -> TactileGraspEnv:
+        return TactileGraspEnv(
+            obs_type=COLLECT_OBS_TYPES[obs_type], image_size=self.image_size, taxels=self.taxels,
+            disturbance=disturbance, render_mode=None,
+        )
+
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS):
+        """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
+        from ..experts.tactile_grasp_expert import TactileGraspExpert
+        from .tasks import EpisodeRecord
+
+        env = self.make_env(obs_type)
+        expert = TactileGraspExpert()
+        obs, _ = env.reset(seed=seed)
+        expert.reset(seed)
+        frames, success = [], False
+        for _ in range(max_steps):
+            action = expert.act(env)
+            frames.append({**observation_to_frame(obs), "action": action})
+            obs, _, terminated, truncated, info = env.step(action)
+            success = bool(info["is_success"])
+            if terminated or truncated:
+                break
+        env.close()
+        return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)

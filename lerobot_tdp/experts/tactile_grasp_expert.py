@@ -1,0 +1,106 @@
+"""Scripted controllers for the tactile grasp task (``lerobot_tdp.envs.tactile_grasp``).
+
+``TactileGraspExpert`` reads touch: it closes gently until both pads register contact, then lifts in small
+steps and, whenever the pads' slip channels report sliding, stops rising and raises the squeeze by a fixed
+ratio, so it settles just above the force that holds each box. Privileged state is used only for the box's
+position (approach) and its height (whether it still rests on the table). It never sees mass, friction or
+crush force.
+
+``FixedForceGrasp`` is the tactile-blind baseline: the same motion with one constant squeeze force.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRASP_Z = 0.035  # hand height at which the pads straddle the box
+LIFT_TARGET = 0.075  # m above the grasp height the hand heads to (success needs 0.05 of box lift)
+DESCEND_STEP = 0.0025  # m per tick
+LIFT_STEP = 0.001  # m per tick
+OPEN_FORCE = -2.0  # N
+TOUCH_FORCE = 0.3  # N used to close onto the box
+SLIP_THRESHOLD = 1.5  # cm/s of mean taxel slip that counts as sliding (lifting moves at 5 cm/s)
+FORCE_GAIN = 1.1  # squeeze ratio per slipping tick
+ON_TABLE = 0.002  # m of lift below which the box is still resting on the table
+SETTLE_TICKS = 4  # ticks of contact before lifting
+REGRASP_RISE = 0.008  # m the pads may slide up a resting box before the hand re-grasps it lower
+
+
+class _GraspMotion:
+    """Approach → close → lift, shared by the expert and the blind baseline; subclasses choose the force."""
+
+    def __init__(self, noise_std: float = 0.0):
+        self.noise_std = noise_std
+        self.reset()
+
+    def reset(self, seed: int | None = None):
+        self.rng = np.random.default_rng(seed)
+        self.phase = "approach"
+        self.z_target = None
+        self.contact_ticks = 0
+
+    def act(self, env) -> np.ndarray:
+        """Next action [x, y, z, grip] for the unwrapped TactileGraspEnv ``env``."""
+        x, y = env.hidden.xy
+        hand_z = float(env.data.qpos[env._hand_qpos[2]])
+        if self.z_target is None:
+            self.z_target = hand_z
+        grip = OPEN_FORCE
+        if self.phase == "approach":
+            self.z_target = max(GRASP_Z, self.z_target - DESCEND_STEP)
+            if self.z_target == GRASP_Z and abs(hand_z - GRASP_Z) < 0.002:
+                self.phase = "close"
+        if self.phase == "close":
+            grip = self.closing_force()
+            self.contact_ticks = self.contact_ticks + 1 if env.both_pads_touch() else 0
+            if self.contact_ticks >= SETTLE_TICKS:
+                self.phase = "lift"
+        if self.phase == "regrasp":  # pads slid up a resting box: go back down before lifting again
+            grip = self.closing_force()
+            self.z_target = GRASP_Z
+            if abs(hand_z - GRASP_Z) < 0.001:
+                self.phase = "lift"
+        elif self.phase == "lift":
+            grip, rise = self.lifting_force(env)
+            if rise:
+                self.z_target = min(GRASP_Z + LIFT_TARGET, self.z_target + LIFT_STEP)
+            elif env.lift < ON_TABLE and hand_z > GRASP_Z + REGRASP_RISE:
+                self.phase = "regrasp"
+        xyz = np.array([x, y, self.z_target]) + self.rng.normal(0.0, self.noise_std, 3) * [1, 1, 0.5]
+        return np.array([*xyz, grip], dtype=np.float32)
+
+    def closing_force(self) -> float:
+        raise NotImplementedError
+
+    def lifting_force(self, env) -> tuple[float, bool]:
+        """(squeeze force, whether to keep rising) during the lift."""
+        raise NotImplementedError
+
+
+class TactileGraspExpert(_GraspMotion):
+    def reset(self, seed: int | None = None):
+        super().reset(seed)
+        self.force = TOUCH_FORCE
+
+    def closing_force(self) -> float:
+        return self.force
+
+    def lifting_force(self, env) -> tuple[float, bool]:
+        slipping = env.slip_speed() > SLIP_THRESHOLD
+        if slipping:
+            self.force = min(self.force * FORCE_GAIN, 20.0)
+        return self.force, not slipping
+
+
+class FixedForceGrasp(_GraspMotion):
+    """Tactile-blind: squeezes with ``force`` newtons throughout and lifts at the same pace as the expert."""
+
+    def __init__(self, force: float, noise_std: float = 0.0):
+        self.fixed_force = force
+        super().__init__(noise_std)
+
+    def closing_force(self) -> float:
+        return self.fixed_force
+
+    def lifting_force(self, env) -> tuple[float, bool]:
+        return self.fixed_force, True

@@ -1,0 +1,200 @@
+"""The MuJoCo tactile grasp task: env API, seeding, what the pads read, the expert and blind baselines,
+collection, and TDP trained / evaluated on it through the real CLIs."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lerobot_tdp  # noqa: F401  registers lerobot_tdp/TactileGrasp-v0
+from lerobot_tdp.envs.tactile_grasp import TactileGraspEnv, TactileGraspTask
+from lerobot_tdp.experts.tactile_grasp_expert import GRASP_Z, FixedForceGrasp, TactileGraspExpert
+
+
+def rollout(env, controller, seed, max_steps=300):
+    env.reset(seed=seed)
+    controller.reset(seed)
+    for _ in range(max_steps):
+        _, _, terminated, truncated, info = env.step(controller.act(env))
+        if terminated or truncated:
+            break
+    return info
+
+
+def test_gym_id_passes_the_env_checker():
+    env = gym.make("lerobot_tdp/TactileGrasp-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.spec.max_episode_steps == 300
+    assert env.observation_space["tactile"].shape == (2304,)  # 2 pads × 3 channels × 16 × 24 taxels
+    assert env.observation_space["agent_pos"].shape == (8,)
+
+
+def test_reset_is_deterministic_per_seed_and_hides_different_objects():
+    env = TactileGraspEnv()
+    obs_a, _ = env.reset(seed=7)
+    hidden_a = env.hidden
+    actions = np.random.default_rng(0).uniform(env.action_space.low, env.action_space.high, (20, 4))
+    traj_a = [env.step(a)[0]["agent_pos"] for a in actions]
+    obs_b, _ = env.reset(seed=7)
+    traj_b = [env.step(a)[0]["agent_pos"] for a in actions]
+    assert env.hidden == hidden_a
+    np.testing.assert_array_equal(obs_a["agent_pos"], obs_b["agent_pos"])
+    np.testing.assert_array_equal(np.stack(traj_a), np.stack(traj_b))
+    env.reset(seed=8)
+    assert env.hidden.mass != hidden_a.mass and env.hidden.crush_force != hidden_a.crush_force
+
+
+def test_tactile_is_zero_out_of_contact_and_lights_up_in_contact():
+    env = TactileGraspEnv()
+    obs, _ = env.reset(seed=0)
+    assert not obs["tactile"].any()
+    expert = TactileGraspExpert()
+    expert.reset(0)
+    while expert.phase != "lift":
+        obs, *_ = env.step(expert.act(env))
+    pads = env.tactile_readings()  # (2 pads, 3 channels, 24, 16)
+    assert env.both_pads_touch()
+    for pad in pads:
+        touched = pad[0] > 0
+        assert 20 < touched.sum() < touched.size  # a contact patch, not the whole pad
+    np.testing.assert_allclose(obs["tactile"], pads.reshape(-1), rtol=1e-6)
+
+
+def test_slip_channel_rises_when_the_box_slides():
+    """Squeeze weakly and hold still: no slip. Then lift: the pads slide along the box and slip jumps."""
+    env = TactileGraspEnv()
+    env.reset(seed=0)
+    x, y = env.hidden.xy
+    force = 0.3 * env.hidden.required_force
+    for z in np.linspace(0.10, GRASP_Z, 30):
+        env.step(np.array([x, y, z, -1.0], np.float32))
+    holding = []
+    for _ in range(30):
+        env.step(np.array([x, y, GRASP_Z, force], np.float32))
+        holding.append(env.slip_speed())
+    assert env.both_pads_touch()
+    sliding = []
+    for k in range(1, 11):
+        env.step(np.array([x, y, GRASP_Z + 0.001 * k, force], np.float32))
+        sliding.append(env.slip_speed())
+    assert max(holding[-5:]) < 0.3  # cm/s
+    assert np.median(sliding) > 2.0  # the hand rises at 5 cm/s past a weak grip
+    assert env.lift < 0.002  # and the box stays on the table
+
+
+def test_disturbance_pulls_once_the_box_is_lifted():
+    env = TactileGraspEnv(disturbance=True)
+    info = rollout(env, TactileGraspExpert(), seed=3)
+    assert info["disturbed"] and info["is_success"]
+    assert env.hidden.pull_fraction > 0
+    clean = TactileGraspEnv(disturbance=False)
+    clean.reset(seed=3)
+    assert clean.hidden.pull_fraction == 0 and clean.hidden.mass == env.hidden.mass
+
+
+def test_crushing_ends_the_episode_as_a_failure():
+    env = TactileGraspEnv()
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.array([0, 0, 0.1, env.hidden.crush_force + 1], np.float32))
+    assert terminated and info["crushed"] and not info["is_success"] and reward == 0.0
+
+
+@pytest.mark.parametrize("bad", [np.zeros(3), np.array([0, 0, np.nan, 1.0])])
+def test_bad_actions_are_refused(bad):
+    env = TactileGraspEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+
+
+def test_expert_succeeds_and_blind_fixed_forces_mostly_fail():
+    env = TactileGraspEnv()
+    seeds = range(12)
+    expert = [rollout(env, TactileGraspExpert(), s)["is_success"] for s in seeds]
+    assert sum(expert) >= 11
+    for force in (2.0, 4.0, 8.0):
+        blind = [rollout(env, FixedForceGrasp(force), s)["is_success"] for s in seeds]
+        assert sum(blind) <= 6, f"fixed {force} N succeeded on {sum(blind)}/12"
+
+
+def test_cameras_render_headless():
+    env = TactileGraspEnv(obs_type="pixels_agent_pos", image_size=64)
+    obs, _ = env.reset(seed=0)
+    assert set(obs["pixels"]) == {"top", "wrist"}
+    for image in obs["pixels"].values():
+        assert image.shape == (64, 64, 3) and image.dtype == np.uint8 and image.std() > 5
+    assert env.render().shape == (256, 256, 3)
+    env.close()
+
+
+def test_collected_dataset_round_trips(tmp_path):
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_tdp.collect import collect, parse_args
+
+    root = collect(parse_args(["--task=tactile_grasp", "--obs_type=image", "--num_episodes=2", "--seed=0",
+                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    log = json.loads((root / "meta" / "collection.json").read_text())
+    assert log["task"] == "tactile_grasp" and all(e["success"] for e in log["episodes"])
+    ds = LeRobotDataset("local/tactile_grasp_image", root=root)
+    assert ds.num_episodes == 2
+    frame = ds[0]
+    assert frame["observation.tactile"].shape == (2304,)
+    assert frame["observation.state"].shape == (8,)
+    assert frame["observation.images.top"].shape == (3, 96, 96)
+    assert frame["action"].shape == (4,)
+    # The recorded episode replays: same seed, same actions → the same tactile readings.
+    env = TactileGraspTask().make_env("state")
+    env.reset(seed=log["episodes"][0]["seed"])
+    first = ds.meta.episodes[0]
+    actions = np.stack([ds[i]["action"].numpy() for i in range(first["dataset_from_index"], first["dataset_to_index"])])
+    tactile = np.stack([ds[i]["observation.tactile"].numpy() for i in range(first["dataset_from_index"], first["dataset_to_index"])])
+    replayed = [env._observation()["tactile"]]
+    for a in actions[:-1]:
+        replayed.append(env.step(a)[0]["tactile"])
+    np.testing.assert_allclose(np.stack(replayed), tactile, atol=1e-5)
+
+
+@pytest.mark.e2e
+def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
+    from lerobot_tdp.collect import collect, parse_args
+    from tests.test_cli_e2e import TINY_POLICY, run_cli
+
+    data = collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=2", "--seed=0",
+                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    out = tmp_path / "train"
+    log = run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tactile", f"--dataset.root={data}",
+                  f"--output_dir={out}", "--steps=3", "--batch_size=4", "--num_workers=0", "--log_freq=1",
+                  "--save_freq=3")
+    assert "loss_stream" in log
+    checkpoint = out / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((checkpoint / "config.json").read_text())
+    assert config["input_features"]["observation.tactile"]["shape"] == [2304]
+    from safetensors.torch import load_file
+
+    weights = load_file(checkpoint / "model.safetensors")
+    assert any("tactile" in k for k in weights), "no tactile encoder weights in the checkpoint"
+    run_cli("lerobot-eval", f"--policy.path={checkpoint}", "--env.type=tactile_grasp", "--env.disturbance=true",
+            "--env.episode_length=30", "--eval.n_episodes=2", "--eval.batch_size=2", "--policy.device=cpu",
+            f"--output_dir={tmp_path / 'eval'}")
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
+    assert info["n_episodes"] == 2 and len(info["video_paths"]) >= 1
+
+
+@pytest.mark.e2e
+def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
+    from lerobot_tdp.collect import collect, parse_args
+    from tests.test_cli_e2e import TINY_POLICY, run_cli
+
+    data = collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=1", "--seed=0",
+                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    out = tmp_path / "train"
+    run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tactile", f"--dataset.root={data}",
+            f"--output_dir={out}", "--steps=2", "--batch_size=4", "--num_workers=0", "--save_freq=2",
+            '--policy.drop_input_features=["observation.tactile"]')
+    checkpoint = out / "checkpoints" / "last" / "pretrained_model"
+    assert set(json.loads((checkpoint / "config.json").read_text())["input_features"]) == {"observation.state"}
+    run_cli("lerobot-eval", f"--policy.path={checkpoint}", "--env.type=tactile_grasp", "--env.episode_length=10",
+            "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu", f"--output_dir={tmp_path / 'eval'}")
