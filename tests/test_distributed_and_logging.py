@@ -1,0 +1,74 @@
+"""lerobot-train under ``accelerate launch`` with two CPU processes (DDP, gloo) for each TDP input mode, and
+the loss terms reaching Weights & Biases in offline mode."""
+
+import glob
+import os
+import subprocess
+
+import pytest
+from safetensors.torch import load_file
+
+from .test_cli_e2e import BIN, TINY_POLICY, run_cli
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture(scope="module")
+def tiny_tactile_dataset(tmp_path_factory):
+    from lerobot_tdp.collect import collect, parse_args
+
+    root = tmp_path_factory.mktemp("tactile") / "data"
+    return collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=1", "--seed=0",
+                               f"--root={root}", "--num_workers=1"]))
+
+
+@pytest.mark.parametrize("mode", ["state", "image", "tactile"])
+def test_two_process_ddp_training(mode, request, tmp_path):
+    dataset = request.getfixturevalue({"state": "tiny_state_dataset", "image": "tiny_image_dataset",
+                                       "tactile": "tiny_tactile_dataset"}[mode])
+    # accelerate 1.x runs a single process for `--cpu`; `--multi_gpu` on a machine without visible GPUs
+    # starts torchrun workers that use the CPU (gloo backend).
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "CUDA_VISIBLE_DEVICES": ""}
+    cmd = [str(BIN / "accelerate"), "launch", "--multi_gpu", "--num_processes=2", "--num_machines=1",
+           "--mixed_precision=no", "--dynamo_backend=no", str(BIN / "lerobot-train"), *TINY_POLICY,
+           "--dataset.repo_id=local/tiny", f"--dataset.root={dataset}", f"--output_dir={tmp_path / 'run'}",
+           "--steps=3", "--batch_size=2", "--num_workers=0", "--log_freq=1", "--save_freq=3"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env, check=False)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
+    assert "Effective batch size: 2 x 2 = 4" in log, "two processes must share the batch"
+    # LeRobot wraps the policy in DDP with find_unused_parameters=True; DDP reports that every parameter got
+    # a gradient (all of TDP's modules take part in both loss terms).
+    assert "did not find any unused parameters" in log
+    assert "loss_stream" in log
+    weights = load_file(tmp_path / "run" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors")
+    assert not any(k.startswith("module.") for k in weights), "the saved policy must be unwrapped from DDP"
+
+
+def test_wandb_offline_logs_both_loss_terms(tiny_state_dataset, tmp_path):
+    from wandb.proto import wandb_internal_pb2
+    from wandb.sdk.internal import datastore
+
+    os.environ["WANDB_MODE"] = "offline"  # inherited by the subprocess
+    try:
+        run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tiny_pusht",
+                f"--dataset.root={tiny_state_dataset}", f"--output_dir={tmp_path / 'run'}", "--steps=3",
+                "--batch_size=4", "--num_workers=0", "--log_freq=1", "--save_freq=3", "--wandb.enable=true",
+                "--wandb.mode=offline", "--wandb.disable_artifact=true")
+    finally:
+        os.environ.pop("WANDB_MODE", None)
+    (run_file,) = glob.glob(str(tmp_path / "run" / "wandb" / "offline-run-*" / "*.wandb"))
+    store = datastore.DataStore()
+    store.open_for_scan(run_file)
+    logged: dict[str, list[float]] = {}
+    while (data := store.scan_data()) is not None:
+        record = wandb_internal_pb2.Record()
+        record.ParseFromString(data)
+        if record.WhichOneof("record_type") == "history":
+            for item in record.history.item:
+                logged.setdefault(item.key or "/".join(item.nested_key), []).append(float(item.value_json))
+    for key in ("train/loss", "train/loss_diffusion", "train/loss_stream"):
+        assert len(logged.get(key, [])) == 3, f"{key} not logged every step: {sorted(logged)}"
+    for total, diffusion, stream in zip(logged["train/loss"], logged["train/loss_diffusion"],
+                                        logged["train/loss_stream"], strict=True):
+        assert total == pytest.approx(diffusion + stream, rel=1e-4)  # stream_loss_weight = 1

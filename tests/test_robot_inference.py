@@ -1,0 +1,100 @@
+"""TDP where LeRobot drives robots: the per-tick rollout engine (``lerobot-rollout`` / ``lerobot-record``
+build numpy observation frames from robot readings) and the async-inference policy server (chunks)."""
+
+import pickle
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+from lerobot.utils.feature_utils import build_dataset_frame, dataset_to_policy_features
+
+from lerobot_tdp import TDPConfig, TDPPolicy, make_tdp_pre_post_processors
+
+from .conftest import SMALL
+
+# A two-joint arm with a front camera, in LeRobot dataset-feature form (what lerobot-record writes).
+DATASET_FEATURES = {
+    "observation.state": {"dtype": "float32", "shape": (2,), "names": ["shoulder.pos", "elbow.pos"]},
+    "observation.images.front": {"dtype": "image", "shape": (64, 64, 3), "names": ["height", "width", "channel"]},
+    "action": {"dtype": "float32", "shape": (2,), "names": ["shoulder.pos", "elbow.pos"]},
+}
+STATS = {
+    "observation.state": {"min": torch.tensor([-1.0, -1.0]), "max": torch.tensor([1.0, 1.0])},
+    "observation.images.front": {"mean": torch.full((3, 1, 1), 0.5), "std": torch.full((3, 1, 1), 0.25)},
+    "action": {"min": torch.tensor([-1.0, -1.0]), "max": torch.tensor([1.0, 1.0])},
+}
+
+
+def robot_reading(t: int) -> dict:
+    """What robot.get_observation() returns: motor values by name and camera frames (H, W, C) uint8."""
+    rng = np.random.default_rng(t)
+    return {"shoulder.pos": 0.5 * np.sin(0.1 * t), "elbow.pos": 0.3 * np.cos(0.1 * t),
+            "front": rng.integers(0, 255, (64, 64, 3), dtype=np.uint8)}
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    features = dataset_to_policy_features(DATASET_FEATURES)
+    config = TDPConfig(
+        input_features={k: v for k, v in features.items() if k != "action"},
+        output_features={"action": features["action"]}, crop_shape=(56, 56), spatial_softmax_num_keypoints=8,
+        n_action_steps=4, **SMALL,
+    )
+    policy = TDPPolicy(config)
+    pre, post = make_tdp_pre_post_processors(config, STATS)
+    path = tmp_path_factory.mktemp("robot_ckpt")
+    policy.save_pretrained(path)
+    pre.save_pretrained(path)
+    post.save_pretrained(path)
+    return path
+
+
+def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot.rollout.inference.sync import SyncInferenceEngine
+
+    policy = TDPPolicy.from_pretrained(checkpoint)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    engine = SyncInferenceEngine(policy, pre, post, DATASET_FEATURES, ["shoulder.pos", "elbow.pos"],
+                                 task="reach", device="cpu", robot_type="two_joint_arm")
+    engine.reset()
+    actions = []
+    for t in range(10):
+        frame = build_dataset_frame(DATASET_FEATURES, robot_reading(t), prefix="observation")
+        actions.append(engine.get_action(frame))
+    actions = torch.stack(actions)  # (T, 2)
+    assert actions.shape == (10, 2) and torch.isfinite(actions).all()
+    assert (actions.abs() <= 1.0 + 1e-5).all()  # un-normalised into the action range
+    steps = (actions[1:] - actions[:-1]).norm(dim=-1)
+    assert (steps > 0).all(), "the action must move every tick (streaming), not hold a chunk"
+    engine.reset()
+    again = torch.stack([engine.get_action(build_dataset_frame(DATASET_FEATURES, robot_reading(t), "observation"))
+                         for t in range(2)])
+    assert again.shape == (2, 2)
+
+
+def test_policy_server_serves_tdp_chunks(checkpoint):
+    from lerobot.async_inference.configs import PolicyServerConfig
+    from lerobot.async_inference.helpers import RemotePolicyConfig, TimedObservation
+    from lerobot.async_inference.policy_server import PolicyServer
+
+    from lerobot_tdp.async_inference import enable_tdp_in_policy_server
+
+    enable_tdp_in_policy_server()
+    server = PolicyServer(PolicyServerConfig(host="127.0.0.1", port=50111, fps=30))
+    context = SimpleNamespace(peer=lambda: "test-client")
+    server.Ready(None, context)
+    specs = RemotePolicyConfig(policy_type="tdp", pretrained_name_or_path=str(checkpoint),
+                               lerobot_features=DATASET_FEATURES, actions_per_chunk=4, device="cpu")
+    server.SendPolicyInstructions(SimpleNamespace(data=pickle.dumps(specs)), context)
+    assert isinstance(server.policy, TDPPolicy)
+    chunks = []
+    for i in range(3):  # a simulated client loop: one observation, one chunk back
+        observation = TimedObservation(timestamp=float(i), timestep=4 * i, observation={**robot_reading(i), "task": "reach"})
+        chunk = server._predict_action_chunk(observation)
+        assert [a.get_timestep() for a in chunk] == [4 * i + j for j in range(4)]
+        chunks.append(torch.stack([a.get_action() for a in chunk]))
+    chunks = torch.stack(chunks)  # (3, 4, 2)
+    assert torch.isfinite(chunks).all() and (chunks.abs() <= 1.0 + 1e-5).all()
+    assert not torch.allclose(chunks[0], chunks[1]), "different observations must give different chunks"
