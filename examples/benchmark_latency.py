@@ -8,6 +8,7 @@ Throughput is forward + backward + AdamW step on a synthetic batch (data loading
 
     python examples/benchmark_latency.py                     # paper-sized widths and the CPU preset
     python examples/benchmark_latency.py --widths 64,128,256 --ticks 200 --threads 1
+    python examples/benchmark_latency.py --compile           # also TDP with --policy.compile_model=true
 """
 
 from __future__ import annotations
@@ -33,12 +34,16 @@ INPUTS = {
 OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (2,))}
 
 
-def make_policies(widths: tuple[int, ...]) -> dict[str, torch.nn.Module]:
+def make_policies(widths: tuple[int, ...], compile_tdp: bool) -> dict[str, torch.nn.Module]:
     common = dict(input_features=dict(INPUTS), output_features=dict(OUTPUTS), down_dims=widths, device="cpu")
     policies = {
         "tdp (DDIM-2)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
+        "tdp (DDIM-2, no_grad)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-10)": TDPPolicy(TDPConfig(**common, num_inference_steps=10)),
     }
+    if compile_tdp:
+        policies["tdp (DDIM-2, compile_model)"] = TDPPolicy(TDPConfig(**common, num_inference_steps=2,
+                                                                      compile_model=True))
     for steps in (10, 100):
         cfg = DiffusionConfig(
             **common, horizon=16, n_action_steps=8, n_obs_steps=2, noise_scheduler_type="DDIM",
@@ -78,6 +83,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (a control loop's core)")
     parser.add_argument("--batch_size", type=int, default=64)
     parser.add_argument("--train_steps", type=int, default=10)
+    parser.add_argument("--compile", action="store_true",
+                        help="add TDP with --policy.compile_model=true (its compile time is reported, not timed)")
     parser.add_argument("--out", type=Path, default=Path("outputs/benchmarks/latency.json"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -87,8 +94,14 @@ def main() -> None:
                "torch": torch.__version__, "date": time.strftime("%Y-%m-%d"), "configs": {}}
     for widths in all_widths:
         rows = {}
-        for name, policy in make_policies(widths).items():
-            seconds, boundary = tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks, args.warmup)
+        for name, policy in make_policies(widths, args.compile).items():
+            grad_mode = torch.no_grad if "no_grad" in name else torch.inference_mode
+            compile_start = time.perf_counter()
+            if policy.config.type == "tdp" and policy.config.compile_model:  # compile outside the timed ticks
+                tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, 8, warmup=8)
+            compile_s = time.perf_counter() - compile_start
+            seconds, boundary = tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks,
+                                               args.warmup, grad_mode=grad_mode)
             params = sum(p.numel() for n, p in policy.named_parameters() if not n.startswith("ema."))
             rows[name] = {
                 "params_M": params / 1e6,
@@ -97,6 +110,8 @@ def main() -> None:
                 "other_ticks_ms": summarise_ms(seconds[~boundary]),
                 "train_samples_per_s": train_throughput(policy, args.batch_size, args.train_steps),
             }
+            if compile_s > 0.01:
+                rows[name]["compile_s"] = compile_s
         results["configs"]["x".join(map(str, widths))] = rows
         print(f"\n### U-Net widths {widths}  ({results['machine']})\n")
         print("| policy | params (M) | tick mean / p50 / p99 / max (ms) | boundary mean / p99 | other ticks mean / p99 | train samples/s |")

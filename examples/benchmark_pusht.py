@@ -31,11 +31,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lerobot_tdp.benchmarks import (
+    checkpoint_tick_latency,
     episode_lengths_from_recording,
     markdown_table,
     run_cli,
     scores_from_eval,
-    checkpoint_tick_latency,
     train_samples_per_s,
     write_results,
 )
@@ -76,6 +76,7 @@ TIERS = {
 POLICIES = {
     "tdp": ("tdp", []),
     "tdp_ddim10": ("tdp", ["--policy.num_inference_steps=10"]),
+    "tdp_warm_start": ("tdp", ["--policy.boundary_init=warm_start"]),
     "diffusion": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]),
     "diffusion_ddim2": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]),
     "diffusion_ddpm100": ("diffusion", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]),

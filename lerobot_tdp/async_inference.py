@@ -19,8 +19,9 @@ POLICY_TYPE = "tdp"
 
 def enable_tdp_in_policy_server() -> None:
     """Register the plugin and add ``tdp`` to the server's list of servable policy types (idempotent)."""
-    import lerobot_tdp  # noqa: F401  registers --policy.type=tdp
     from lerobot.async_inference import constants
+
+    import lerobot_tdp  # noqa: F401  registers --policy.type=tdp
 
     if POLICY_TYPE not in constants.SUPPORTED_POLICIES:
         constants.SUPPORTED_POLICIES.append(POLICY_TYPE)  # the server module holds this same list object

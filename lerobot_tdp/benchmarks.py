@@ -35,9 +35,11 @@ def run_cli(cmd: list[str], log_path: Path) -> tuple[str, float]:
 
 
 # ---- latency ---------------------------------------------------------------------------------------------
-def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0):
-    """Seconds per ``select_action`` call (batch 1, random normalised inputs) and whether each measured tick
-    was a chunk boundary (every ``n_action_steps`` ticks from the episode start)."""
+def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0,
+                   grad_mode=torch.inference_mode):
+    """Seconds per ``select_action`` call (batch 1, random normalised inputs, under ``grad_mode``, as
+    lerobot-eval calls it) and whether each measured tick was a chunk boundary (every ``n_action_steps``
+    ticks from the episode start)."""
     g = torch.Generator().manual_seed(seed)
     policy.eval()
     policy.reset()
@@ -45,7 +47,7 @@ def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: i
     for t in range(warmup + ticks):
         obs = {k: torch.rand(1, *shape, generator=g) * 2 - 1 for k, shape in input_shapes.items()}
         start = time.perf_counter()
-        with torch.inference_mode():
+        with grad_mode():
             policy.select_action(obs)
         elapsed = time.perf_counter() - start
         if t >= warmup:

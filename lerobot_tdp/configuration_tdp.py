@@ -10,6 +10,8 @@ from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_STR
 
 INFERENCE_MODES = ("tdp", "stream_only", "open_loop_stream", "diffusion_only")
+BOUNDARY_INITS = ("noise", "warm_start")
+COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 TACTILE_KEY_PREFIX = f"{OBS_STR}.tactile"
 
 
@@ -84,6 +86,12 @@ class TDPConfig(PreTrainedConfig):
     # "open_loop_stream" (the field sees the chunk-start observation, as in Streaming Flow Policy),
     # "diffusion_only" (DDIM every tick, no streaming).
     inference_mode: str = "tdp"
+    # Chunk-boundary initialisation (in "tdp" mode, after the first tick). "noise": DDIM from N(0, I), as in
+    # the paper. "warm_start": noise the action being streamed up to diffusion step
+    # warm_start_strength · num_train_timesteps and denoise it from there (SDEdit-style), so a new chunk
+    # starts near where the last one ended instead of jumping to a fresh sample.
+    boundary_init: str = "noise"
+    warm_start_strength: float = 0.5
 
     # --- Network ---------------------------------------------------------------------------------------
     # Widths of the dual-time U-Net levels (the paper-sized default follows Diffusion Policy's Push-T U-Net).
@@ -122,6 +130,13 @@ class TDPConfig(PreTrainedConfig):
     # Dataset observation keys the policy does not get (ablations, e.g. '["observation.tactile"]' to train
     # a tactile-blind policy on a visual-tactile dataset). They are removed from `input_features`.
     drop_input_features: list[str] = field(default_factory=list)
+
+    # --- Inference speed -------------------------------------------------------------------------------
+    # torch.compile the U-Net for acting (select_action / predict_action_chunk). The first ticks pay the
+    # compile time (tens of seconds on a CPU); weights and checkpoints are unchanged.
+    compile_model: bool = False
+    # torch.compile mode, one of COMPILE_MODES.
+    compile_mode: str = "default"
 
     # --- Training ----------------------------------------------------------------------------------------
     # Keep an exponential moving average of the weights and act with it.
@@ -170,6 +185,12 @@ class TDPConfig(PreTrainedConfig):
             )
         if self.stream_loss_weight < 0:
             raise ValueError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
+        if self.boundary_init not in BOUNDARY_INITS:
+            raise ValueError(f"`boundary_init` must be one of {BOUNDARY_INITS}, got {self.boundary_init!r}.")
+        if not 0.0 < self.warm_start_strength <= 1.0:
+            raise ValueError(f"`warm_start_strength` must be in (0, 1], got {self.warm_start_strength}.")
+        if self.compile_mode not in COMPILE_MODES:
+            raise ValueError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}.")
         if self.inference_mode not in INFERENCE_MODES:
             raise ValueError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
         if len(self.down_dims) == 0 or any(d <= 0 or d % self.n_groups for d in self.down_dims):

@@ -69,17 +69,25 @@ class TDPModel(nn.Module):
         return self.unet(action, zeros, tau, cond)  # (B, A)
 
     # ---- inference -----------------------------------------------------------------------------------
-    def denoise(self, cond: Tensor, noise: Tensor | None = None, generator: torch.Generator | None = None) -> Tensor:
-        """DDIM from N(0, I) with ``num_inference_steps`` steps → normalised action (B, A)."""
+    def denoise(self, cond: Tensor, noise: Tensor | None = None, generator: torch.Generator | None = None,
+                init: Tensor | None = None, strength: float = 1.0) -> Tensor:
+        """DDIM with ``num_inference_steps`` steps → normalised action (B, A). From N(0, I) by default; with
+        ``init`` (B, A), from ``init`` noised to step ``strength · T`` (only the DDIM steps at or below it run)."""
         if self.ddim_scheduler.num_inference_steps != self.config.num_inference_steps:
             self.ddim_scheduler.set_timesteps(self.config.num_inference_steps)  # follows config edits
         batch = cond.shape[0]
         sample = noise if noise is not None else torch.randn(
             (batch, self.action_dim), device=cond.device, dtype=cond.dtype, generator=generator
         )  # (B, A)
-        for t in self.ddim_scheduler.timesteps:
-            timesteps = torch.full((batch,), int(t), dtype=torch.long, device=cond.device)
-            model_output = self.predict_noise(sample, timesteps, cond)  # (B, A)
+        timesteps = self.ddim_scheduler.timesteps
+        if init is not None:
+            t_max = strength * self.config.num_train_timesteps
+            timesteps = timesteps[timesteps <= t_max] if (timesteps <= t_max).any() else timesteps[-1:]
+            start = torch.full((batch,), int(timesteps[0]), dtype=torch.long, device=cond.device)
+            sample = self.ddim_scheduler.add_noise(init, sample, start)  # (B, A)
+        for t in timesteps:
+            timesteps_b = torch.full((batch,), int(t), dtype=torch.long, device=cond.device)
+            model_output = self.predict_noise(sample, timesteps_b, cond)  # (B, A)
             sample = self.ddim_scheduler.step(model_output, t, sample, generator=generator).prev_sample
         return sample
 
@@ -204,6 +212,15 @@ class TDPPolicy(PreTrainedPolicy):
         """The EMA weights when kept, else the trained ones."""
         return self.ema.module if self.ema is not None else self.model
 
+    def _acting_model(self) -> TDPModel:
+        """``inference_model``, its U-Net compiled on first use when ``compile_model`` (the forward method is
+        wrapped, not the module, so state-dict keys and checkpoints stay the same)."""
+        model = self.inference_model
+        if self.config.compile_model and not getattr(model.unet, "_tdp_compiled", False):
+            model.unet.forward = torch.compile(model.unet.forward, mode=self.config.compile_mode, dynamic=False)
+            model.unet._tdp_compiled = True
+        return model
+
     # ---- training ------------------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         self._check_observations(batch, history=True)
@@ -228,12 +245,15 @@ class TDPPolicy(PreTrainedPolicy):
                 f"Batch size changed from {self._action.shape[0]} to {batch_size} within an episode; "
                 "call reset() first."
             )
-        model = self.inference_model
+        model = self._acting_model()
         cond = self._push_features(model, batch)  # (B, D), shared by DDIM and streaming
         mode = self.config.inference_mode
         boundary = self._tick % self.config.n_action_steps == 0
         if mode == "diffusion_only" or self._action is None or (boundary and mode != "stream_only"):
-            self._action = model.denoise(cond, noise=noise)  # (B, A)
+            warm = self.config.boundary_init == "warm_start" and mode == "tdp" and self._action is not None
+            self._action = model.denoise(  # (B, A)
+                cond, noise=noise, init=self._action if warm else None, strength=self.config.warm_start_strength
+            )
             self._tau = 0.0
             self._chunk_cond = cond
         else:
@@ -252,7 +272,7 @@ class TDPPolicy(PreTrainedPolicy):
         then the field integrated one tick at a time with that same observation (for chunk consumers such
         as LeRobot's async inference). Uses the queued history when ``select_action`` filled it, else the
         batch itself (single step or (B, n_obs_steps, ...))."""
-        model = self.inference_model
+        model = self._acting_model()
         if self._features:
             cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
         else:

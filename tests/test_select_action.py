@@ -184,3 +184,53 @@ def test_nan_observation_is_reported_not_turned_into_actions():
     batch["observation.state"][0, 0, 0] = float("inf")
     with pytest.raises(ValueError, match="'observation.state' contains 1 non-finite"):
         policy(batch)
+
+
+def test_compiled_unet_acts_like_eager_and_saves_the_same_weights(tmp_path):
+    eager = _policy()
+    compiled = _policy(compile_model=True)
+    compiled.load_state_dict(eager.state_dict())
+    noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(1))
+    for t in range(3):
+        obs = _obs(eager, seed=t)
+        torch.testing.assert_close(compiled.select_action(obs, noise=noise), eager.select_action(obs, noise=noise),
+                                   rtol=1e-4, atol=1e-5)
+    assert getattr(compiled.inference_model.unet, "_tdp_compiled", False)
+    assert set(compiled.state_dict()) == set(eager.state_dict())  # no _orig_mod prefixes in checkpoints
+    compiled.save_pretrained(tmp_path)
+    assert TDPPolicy.from_pretrained(tmp_path).config.compile_model is True
+
+
+def test_warm_start_denoises_the_streamed_action_at_boundaries():
+    policy = _policy(n_action_steps=4, boundary_init="warm_start", warm_start_strength=0.5)
+    model = policy.inference_model
+    seen = []
+    original = model.denoise
+
+    def spy(cond, noise=None, init=None, strength=1.0, **kwargs):
+        seen.append((None if init is None else init.clone(), strength))
+        return original(cond, noise=noise, init=init, strength=strength, **kwargs)
+
+    model.denoise = spy
+    actions = [policy.select_action(_obs(policy, seed=t)) for t in range(9)]
+    assert [s[0] is None for s in seen] == [True, False, False]  # ticks 0, 4, 8: noise first, then warm
+    torch.testing.assert_close(seen[1][0], actions[3])  # the action streamed at the tick before the boundary
+    torch.testing.assert_close(seen[2][0], actions[7])
+    assert seen[1][1] == 0.5
+
+
+@pytest.mark.parametrize("strength, expected_steps", [(0.5, [50, 0]), (0.3, [0]), (1.0, [50, 0])])
+def test_warm_start_runs_only_the_ddim_steps_below_its_strength(strength, expected_steps):
+    policy = _policy(num_inference_steps=2)
+    model = policy.inference_model
+    steps = []
+    original = model.predict_noise
+
+    def spy(sample, timesteps, cond):
+        steps.append(int(timesteps[0]))
+        return original(sample, timesteps, cond)
+
+    model.predict_noise = spy
+    cond = policy._push_features(model, _obs(policy))
+    model.denoise(cond, init=torch.full((2, 2), 0.3), strength=strength)
+    assert steps == expected_steps
