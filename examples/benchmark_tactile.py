@@ -28,10 +28,9 @@ from pathlib import Path
 
 from lerobot_tdp.benchmarks import (
     checkpoint_tick_latency,
-    episode_lengths_from_recording,
+    eval_scores,
     markdown_table,
     run_cli,
-    scores_from_eval,
     train_samples_per_s,
     write_results,
 )
@@ -83,13 +82,7 @@ def evaluate(checkpoint: Path, tier: Tier, disturbed: bool, out: Path) -> dict:
         "--eval.use_async_envs=false", "--eval.recording=true", "--policy.device=cpu",
         f"--seed={EVAL_SEED}", f"--output_dir={out}",
     ]
-    run_cli(cmd, out.with_suffix(".log"))
-    info = json.loads((out / "eval_info.json").read_text())
-    recording = next(out.rglob("meta/info.json")).parent.parent
-    if tier.eval_episodes > 1:
-        recording = recording.parent  # one dataset per sub-env: <recordings>/<task>/env_i
-    lengths = episode_lengths_from_recording(recording, tier.eval_episodes, tier.eval_episodes)
-    return scores_from_eval(info, lengths)
+    return eval_scores(cmd, out, tier.eval_episodes)
 
 
 def main() -> None:

@@ -34,6 +34,18 @@ def run_cli(cmd: list[str], log_path: Path) -> tuple[str, float]:
     return output, usage.ru_maxrss / 1024
 
 
+def eval_scores(eval_cmd: list[str], out: Path, n_episodes: int) -> dict[str, float]:
+    """Run a ``lerobot-eval`` command that evaluates ``n_episodes`` in one batch with
+    ``--eval.recording=true --output_dir=out``; return its scores with the mean steps to success."""
+    run_cli(eval_cmd, out.with_suffix(".log"))
+    info = json.loads((out / "eval_info.json").read_text())
+    recording = next(out.rglob("meta/info.json")).parent.parent
+    if n_episodes > 1:
+        recording = recording.parent  # one dataset per sub-env: <recordings>/<task>/env_i
+    lengths = episode_lengths_from_recording(recording, n_episodes, n_episodes)
+    return scores_from_eval(info, lengths)
+
+
 # ---- latency ---------------------------------------------------------------------------------------------
 def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0,
                    grad_mode=torch.inference_mode):
@@ -65,7 +77,8 @@ def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
 def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], input_shapes: dict[str, tuple],
                             ticks: int) -> dict[str, float]:
     """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU), with the same
-    ``--policy.*`` overrides lerobot-eval got. Inputs the policy does not use are ignored by it."""
+    ``--policy.*`` overrides lerobot-eval got, plus every tick's ms under ``ticks_ms`` (for histograms).
+    Inputs the policy does not use are ignored by it."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class
 
@@ -75,7 +88,8 @@ def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], input_shapes
     config.device = "cpu"
     policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
     seconds, _ = tick_latencies(policy, input_shapes, ticks)
-    return {k: v for k, v in summarise_ms(seconds).items() if k in LATENCY_KEYS}
+    summary = {k: v for k, v in summarise_ms(seconds).items() if k in LATENCY_KEYS}
+    return {**summary, "ticks_ms": [round(float(s) * 1e3, 4) for s in seconds]}
 
 
 # ---- metrics from CLI outputs --------------------------------------------------------------------------------

@@ -102,11 +102,42 @@ def test_benchmark_script_smoke_run(tmp_path):
     results = json.loads(results_path.read_text())
     validate_results(results)
     assert set(results["policies"]) == {
-        "tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusion_ddpm100", "tdp_stream_only",
-        "tdp_open_loop_stream", "tdp_diffusion_only",
+        "tdp", "tdp_ddim10", "tdp_warm_start", "diffusion", "diffusion_ddim2", "diffusion_ddpm100",
+        "tdp_stream_only", "tdp_open_loop_stream", "tdp_diffusion_only",
     }
     assert results["dataset"]["episodes"] == 3
     # inference variants share trained weights: same training throughput figure within a run
     assert results["policies"]["tdp"]["train_samples_per_s"] == results["policies"]["tdp_ddim10"]["train_samples_per_s"]
     # DDPM-100 boundary ticks cost far more than DDIM-2 ones on the same weights
     assert results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"] > results["policies"]["diffusion_ddim2"]["latency_ms"]["max"]
+    assert len(results["policies"]["tdp"]["latency_ms"]["ticks_ms"]) == 16
+    for figure in ("scores", "latency"):
+        out = tmp_path / f"{figure}.png"
+        plot = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_results.py"), figure, str(results_path),
+                               f"--out={out}"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+        assert plot.returncode == 0, plot.stderr[-3000:]
+        assert out.stat().st_size > 10_000
+
+
+@pytest.mark.e2e
+def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
+    results_path = tmp_path / "tactile_smoke.json"
+    work = tmp_path / "work"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "benchmark_tactile.py"), "--tier=smoke", f"--work_dir={work}",
+         f"--output={results_path}"],
+        capture_output=True, text=True, timeout=900, cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    results = json.loads(results_path.read_text())
+    validate_results(results)
+    assert set(results["policies"]) == {"tdp", "tdp_no_tactile"}
+    out = tmp_path / "tube.png"
+    plot = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "plot_results.py"), "tube",
+         f"--checkpoint={work / 'train' / 'tdp' / 'checkpoints' / 'last' / 'pretrained_model'}",
+         f"--dataset={work / 'data'}", "--episode=0", "--chunk=1", f"--out={out}"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )
+    assert plot.returncode == 0, plot.stderr[-3000:]
+    assert out.stat().st_size > 10_000

@@ -32,6 +32,9 @@ def test_defaults_follow_the_paper():
         ({"down_dims": (30, 64)}, "down_dims"),
         ({"stream_substeps": 0}, "stream_substeps"),
         ({"pretrained_backbone_weights": "ResNet18_Weights.IMAGENET1K_V1"}, "use_group_norm"),
+        ({"boundary_init": "previous"}, "boundary_init"),
+        ({"warm_start_strength": 0.0}, "warm_start_strength"),
+        ({"compile_mode": "fastest"}, "compile_mode"),
     ],
 )
 def test_invalid_values_name_the_field(overrides, message):
@@ -70,3 +73,16 @@ def test_feature_groups():
     assert set(cfg.vector_features) == {"observation.state"}
     assert cfg.action_delta_indices == [-1, 0]
     assert cfg.observation_delta_indices == [-1, 0]
+
+
+def test_drop_input_features_removes_keys_and_names_a_typo():
+    features = {**STATE_FEATURES, "observation.tactile": PolicyFeature(FeatureType.STATE, (12,))}
+    policy = TDPPolicy(small_config(features, drop_input_features=["observation.tactile"]),
+                       dataset_meta=type("Meta", (), {"features": {k: {} for k in [*features, "action"]}})())
+    assert "observation.tactile" not in policy.config.input_features
+    assert policy.config.tactile_features == {}
+    with pytest.raises(ValueError, match="observation.tactil'"):
+        TDPPolicy(small_config(features, drop_input_features=["observation.tactil"]),
+                  dataset_meta=type("Meta", (), {"features": {k: {} for k in features}})())
+    # A saved config has already lost the key: loading it (no dataset) is not an error.
+    TDPPolicy(small_config(STATE_FEATURES, drop_input_features=["observation.tactile"]))

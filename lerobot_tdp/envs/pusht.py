@@ -11,7 +11,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .tasks import EpisodeRecord
+from .tasks import EpisodeRecord, record_expert_episode
 
 TASK_DESCRIPTION = "Push the T-shaped block onto the T-shaped target."
 GYM_ID = "gym_pusht/PushT-v0"
@@ -65,15 +65,6 @@ class PushTTask:
 
         env = make_pusht_env(obs_type)
         expert = PushTExpert()
-        obs, _ = env.reset(seed=seed)
         expert.reset(seed)
-        frames, success = [], False
-        for _ in range(max_steps):
-            action = expert.act(env.unwrapped)  # float32: exactly what is recorded is what is executed
-            frames.append({**observation_to_frame(obs), "action": action})
-            obs, _, terminated, truncated, info = env.step(action)
-            success = bool(info["is_success"])
-            if terminated or truncated:
-                break
-        env.close()
-        return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)
+        # float32 actions: exactly what is recorded is what is executed
+        return record_expert_episode(env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps)

@@ -396,19 +396,9 @@ class TactileGraspTask:
     def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
-        from .tasks import EpisodeRecord
+        from .tasks import record_expert_episode
 
         env = self.make_env(obs_type)
         expert = TactileGraspExpert()
-        obs, _ = env.reset(seed=seed)
         expert.reset(seed)
-        frames, success = [], False
-        for _ in range(max_steps):
-            action = expert.act(env)
-            frames.append({**observation_to_frame(obs), "action": action})
-            obs, _, terminated, truncated, info = env.step(action)
-            success = bool(info["is_success"])
-            if terminated or truncated:
-                break
-        env.close()
-        return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)
+        return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps)

@@ -31,6 +31,22 @@ class Task(Protocol):
     def check_obs_type(self, obs_type: str) -> None: ...
 
 
+def record_expert_episode(env, act, to_frame, seed: int, max_steps: int) -> EpisodeRecord:
+    """Run ``act()`` (the expert's next action) on ``env`` from ``reset(seed=seed)`` until termination or
+    ``max_steps``, recording ``to_frame(obs)`` plus the action of every tick; closes ``env``."""
+    obs, _ = env.reset(seed=seed)
+    frames, success = [], False
+    for _ in range(max_steps):
+        action = act()
+        frames.append({**to_frame(obs), "action": action})
+        obs, _, terminated, truncated, info = env.step(action)
+        success = bool(info["is_success"])
+        if terminated or truncated:
+            break
+    env.close()
+    return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)
+
+
 def _pusht() -> Task:
     from .pusht import PushTTask
 

@@ -1,0 +1,160 @@
+"""Figures for the README from the benchmark results and a trained checkpoint.
+
+    python examples/plot_results.py scores examples/results/pusht_cpu.json
+    python examples/plot_results.py latency examples/results/pusht_cpu.json
+    python examples/plot_results.py tube --checkpoint CKPT --dataset DATA_ROOT --episode 0 --chunk 3 \\
+        --out examples/results/pusht_cpu_tube.png
+
+``scores``: success rate clean vs disturbed per policy. ``latency``: histogram of per-tick ``select_action``
+latency (the ``ticks_ms`` the benchmark stored). ``tube``: the actions TDP streams over one chunk when fed,
+tick by tick, the observations of a recorded demonstration, against that demonstration's actions (the
+nominal trajectory ξ) and the training tube ξ ± σ(τ), σ(τ) = σ0·e^{−kτ}, in action units.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_scores(results_path: Path, out: Path) -> Path:
+    results = json.loads(results_path.read_text())
+    names = list(results["policies"])
+    clean = [results["policies"][n]["clean"]["pc_success"] for n in names]
+    disturbed = [results["policies"][n]["disturbed"]["pc_success"] for n in names]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(names)), 3.6))
+    ax.bar(x - 0.2, clean, 0.4, label="clean", color="#4c72b0")
+    ax.bar(x + 0.2, disturbed, 0.4, label="disturbed", color="#dd8452")
+    for xi, (c, d) in enumerate(zip(clean, disturbed, strict=True)):
+        ax.text(xi - 0.2, c + 0.5, f"{c:.0f}", ha="center", fontsize=8)
+        ax.text(xi + 0.2, d + 0.5, f"{d:.0f}", ha="center", fontsize=8)
+    ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("success (%)")
+    n_eval = results.get("eval", {}).get("episodes") or results.get("budget", {}).get("eval_episodes")
+    ax.set_title(f"{results_path.stem}: success over {n_eval} seeded episodes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def plot_latency(results_path: Path, out: Path) -> Path:
+    results = json.loads(results_path.read_text())
+    fig, ax = plt.subplots(figsize=(6.5, 3.6))
+    plotted = 0
+    for name, entry in results["policies"].items():
+        ticks = entry.get("latency_ms", {}).get("ticks_ms")
+        if not ticks or name not in ("tdp", "tdp_ddim10", "diffusion", "diffusion_ddpm100"):
+            continue
+        ticks = np.asarray(ticks)
+        bins = np.logspace(np.log10(max(ticks.min(), 0.05)), np.log10(ticks.max() * 1.05), 40)
+        ax.hist(ticks, bins=bins, histtype="step", linewidth=1.5,
+                label=f"{name} (p99 {np.percentile(ticks, 99):.1f} ms)")
+        plotted += 1
+    if not plotted:
+        raise ValueError(f"{results_path} holds no per-tick latencies (latency_ms.ticks_ms); rerun the benchmark.")
+    ax.set_xscale("log")
+    ax.set_xlabel("select_action time per control tick (ms, 1 CPU thread)")
+    ax.set_ylabel("ticks")
+    ax.set_title("Per-tick latency: TDP streams between DDIM inits, DP pops a queue between chunks")
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def streamed_chunk(checkpoint: Path, dataset_root: Path, episode: int, chunk: int):
+    """Replay a recorded episode's observations through TDP from its start to the end of chunk ``chunk``;
+    return (ticks, streamed actions, demo actions, tube half-width in action units) over that chunk."""
+    import torch
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_tdp import TDPPolicy
+    from lerobot_tdp.tube import tube_width
+
+    policy = TDPPolicy.from_pretrained(checkpoint).eval()
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    ds = LeRobotDataset("local/replay", root=dataset_root)
+    ep = ds.meta.episodes[episode]
+    start, stop = ep["dataset_from_index"], ep["dataset_to_index"]
+    n = policy.config.n_action_steps
+    first, last = chunk * n, (chunk + 1) * n
+    if start + last > stop:
+        raise ValueError(f"episode {episode} has {stop - start} frames; chunk {chunk} needs {last}.")
+    torch.manual_seed(0)
+    policy.reset()
+    streamed, demo = [], []
+    keys = list(policy.config.input_features)
+    for t in range(last):
+        frame = ds[start + t]
+        obs = pre({**{k: frame[k].unsqueeze(0) for k in keys}, "task": [frame.get("task", "")]})  # batch of 1
+        with torch.inference_mode():
+            action = post(policy.select_action(obs))
+        if t >= first:
+            streamed.append(action[0].cpu().numpy())
+            demo.append(frame["action"].numpy())
+    stats = ds.meta.stats["action"]
+    half_range = (np.asarray(stats["max"]) - np.asarray(stats["min"])) / 2  # min-max: 1 normalised unit
+    taus = torch.arange(n, dtype=torch.float32) * policy.config.stream_dtau
+    sigma = tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range  # (n, A)
+    return np.arange(first, last), np.stack(streamed), np.stack(demo), sigma
+
+
+def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, out: Path, dims: list[int] | None):
+    ticks, streamed, demo, sigma = streamed_chunk(checkpoint, dataset_root, episode, chunk)
+    dims = dims or list(range(streamed.shape[1]))
+    fig, axes = plt.subplots(1, len(dims), figsize=(3.4 * len(dims), 3.2), squeeze=False)
+    for ax, d in zip(axes[0], dims, strict=True):
+        ax.fill_between(ticks, demo[:, d] - sigma[:, d], demo[:, d] + sigma[:, d], color="#4c72b0", alpha=0.2,
+                        label="tube ξ ± σ(τ)")
+        ax.plot(ticks, demo[:, d], "o-", color="#4c72b0", label="demonstration ξ")
+        ax.plot(ticks, streamed[:, d], "s-", color="#c44e52", label="TDP (DDIM init, then streamed)")
+        ax.set_xlabel("control tick")
+        ax.set_title(f"action[{d}]", fontsize=9)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"One chunk (ticks {ticks[0]}–{ticks[-1]}) of demo episode {episode}, observations replayed",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="figure", required=True)
+    for name in ("scores", "latency"):
+        p = sub.add_parser(name)
+        p.add_argument("results", type=Path)
+        p.add_argument("--out", type=Path, default=None)
+    p = sub.add_parser("tube")
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--dataset", type=Path, required=True)
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--chunk", type=int, default=2)
+    p.add_argument("--dims", type=int, nargs="*", default=None)
+    p.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    if args.figure == "scores":
+        out = plot_scores(args.results, args.out or args.results.with_name(args.results.stem + "_scores.png"))
+    elif args.figure == "latency":
+        out = plot_latency(args.results, args.out or args.results.with_name(args.results.stem + "_latency.png"))
+    else:
+        out = plot_tube(args.checkpoint, args.dataset, args.episode, args.chunk, args.out, args.dims)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
