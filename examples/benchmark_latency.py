@@ -108,6 +108,7 @@ def main() -> None:
                 "all_ticks_ms": summarise_ms(seconds),
                 "boundary_ticks_ms": summarise_ms(seconds[boundary]),
                 "other_ticks_ms": summarise_ms(seconds[~boundary]),
+                "ticks_ms": [round(float(x) * 1e3, 4) for x in seconds],
                 "train_samples_per_s": train_throughput(policy, args.batch_size, args.train_steps),
             }
             if compile_s > 0.01:

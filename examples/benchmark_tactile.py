@@ -37,7 +37,16 @@ from lerobot_tdp.benchmarks import (
 
 BIN = Path(sys.executable).parent
 EVAL_SEED = 100000
+# Trained runs: name → extra lerobot-train flags. Evaluated policies: name → (run, extra lerobot-eval flags);
+# inference variants reuse the run's weights.
 RUNS = {"tdp": [], "tdp_no_tactile": ['--policy.drop_input_features=["observation.tactile"]']}
+POLICIES = {
+    "tdp": ("tdp", []),
+    "tdp_warm_start": ("tdp", ["--policy.boundary_init=warm_start"]),
+    "tdp_stream_only": ("tdp", ["--policy.inference_mode=stream_only"]),
+    "tdp_no_tactile": ("tdp_no_tactile", []),
+    "tdp_no_tactile_warm_start": ("tdp_no_tactile", ["--policy.boundary_init=warm_start"]),
+}
 INPUT_SHAPES = {"observation.state": (8,), "observation.tactile": (2304,)}
 
 
@@ -58,7 +67,7 @@ class Tier:
 TIERS = {
     "smoke": Tier(episodes=3, steps=4, batch_size=4, widths=(32, 64), lr=1e-3, warmup=1, eval_episodes=2,
                   episode_length=30, num_workers=0, latency_ticks=16),
-    "cpu": Tier(episodes=150, steps=3000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
+    "cpu": Tier(episodes=150, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
                 eval_episodes=50),
 }
 
@@ -74,9 +83,9 @@ def train_args(tier: Tier, data: Path, out: Path) -> list[str]:
     ]
 
 
-def evaluate(checkpoint: Path, tier: Tier, disturbed: bool, out: Path) -> dict:
+def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
     cmd = [
-        str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", "--env.type=tactile_grasp",
+        str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", *overrides, "--env.type=tactile_grasp",
         f"--env.disturbance={str(disturbed).lower()}", f"--env.episode_length={tier.episode_length}",
         f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_episodes}",
         "--eval.use_async_envs=false", "--eval.recording=true", "--policy.device=cpu",
@@ -103,7 +112,7 @@ def main() -> None:
                  "--overwrite=true"], work / "collect.log")
     collection = json.loads((data / "meta" / "collection.json").read_text())
 
-    policies = {}
+    runs = {}
     for name, extra in RUNS.items():
         out = work / "train" / name
         log_path = work / "train" / f"{name}.log"
@@ -113,18 +122,24 @@ def main() -> None:
             _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(tier, data, out), *extra], log_path)
             (work / "train" / f"{name}.peak_mb").write_text(f"{peak:.0f}")
         print(f"[{time.time() - start:6.0f}s] trained {name}", flush=True)
+        runs[name] = {"checkpoint": checkpoint, "train_samples_per_s": train_samples_per_s(log_path.read_text()),
+                      "train_peak_memory_mb": float((work / "train" / f"{name}.peak_mb").read_text()),
+                      "lerobot_train_overrides": extra}
+
+    policies = {}
+    for name, (run_name, overrides) in POLICIES.items():
+        run = runs[run_name]
         scores = {}
         for mode in ("clean", "disturbed"):
             eval_dir = work / "eval" / f"{name}_{mode}"
             shutil.rmtree(eval_dir, ignore_errors=True)
-            scores[mode] = evaluate(checkpoint, tier, mode == "disturbed", eval_dir)
+            scores[mode] = evaluate(run["checkpoint"], overrides, tier, mode == "disturbed", eval_dir)
             print(f"[{time.time() - start:6.0f}s] {name} {mode}: {scores[mode]}", flush=True)
         policies[name] = {
             **scores,
-            "latency_ms": checkpoint_tick_latency(checkpoint, [], INPUT_SHAPES, tier.latency_ticks),
-            "train_samples_per_s": train_samples_per_s(log_path.read_text()),
-            "train_peak_memory_mb": float((work / "train" / f"{name}.peak_mb").read_text()),
-            "lerobot_train_overrides": extra,
+            "latency_ms": checkpoint_tick_latency(run["checkpoint"], overrides, INPUT_SHAPES, tier.latency_ticks),
+            **{k: v for k, v in run.items() if k != "checkpoint"},
+            "lerobot_eval_overrides": overrides,
         }
 
     results = {
@@ -134,7 +149,7 @@ def main() -> None:
         "dataset": {"task": "tactile_grasp", "obs_type": "state", "episodes": tier.episodes,
                     "expert_attempts": collection["attempts"], "seed": 0},
         "budget": {**asdict(tier), "matched": "same dataset, steps, batch, seed, LR schedule and widths; the only "
-                   "difference is observation.tactile removed from the inputs of tdp_no_tactile"},
+                   "difference is observation.tactile removed from the inputs of the tdp_no_tactile run"},
         "eval": {"seed": EVAL_SEED, "episodes": tier.eval_episodes},
         "policies": policies,
         "wall_clock_min": (time.time() - start) / 60,

@@ -47,13 +47,21 @@ def plot_scores(results_path: Path, out: Path) -> Path:
     return out
 
 
+def _latency_series(results: dict) -> dict[str, list[float]]:
+    """Per-tick ms by policy, from a benchmark results file or from benchmark_latency.py's output."""
+    if "policies" in results:
+        return {name: e["latency_ms"]["ticks_ms"] for name, e in results["policies"].items()
+                if e.get("latency_ms", {}).get("ticks_ms")}
+    widths, rows = next(iter(results["configs"].items()))  # benchmark_latency.py: first width set
+    return {f"{name} [{widths}]": r["ticks_ms"] for name, r in rows.items() if r.get("ticks_ms")}
+
+
 def plot_latency(results_path: Path, out: Path) -> Path:
     results = json.loads(results_path.read_text())
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
     plotted = 0
-    for name, entry in results["policies"].items():
-        ticks = entry.get("latency_ms", {}).get("ticks_ms")
-        if not ticks or name not in ("tdp", "tdp_ddim10", "diffusion", "diffusion_ddpm100"):
+    for name, ticks in _latency_series(results).items():
+        if "no_grad" in name or "ddim2" in name or "only" in name or "open_loop" in name:
             continue
         ticks = np.asarray(ticks)
         bins = np.logspace(np.log10(max(ticks.min(), 0.05)), np.log10(ticks.max() * 1.05), 40)
@@ -76,7 +84,8 @@ def plot_latency(results_path: Path, out: Path) -> Path:
 
 def streamed_chunk(checkpoint: Path, dataset_root: Path, episode: int, chunk: int):
     """Replay a recorded episode's observations through TDP from its start to the end of chunk ``chunk``;
-    return (ticks, streamed actions, demo actions, tube half-width in action units) over that chunk."""
+    return (ticks, streamed actions, demo actions, tube half-width in action units, action names) over that
+    chunk."""
     import torch
     from lerobot.datasets import LeRobotDataset
     from lerobot.policies.factory import make_pre_post_processors
@@ -109,11 +118,12 @@ def streamed_chunk(checkpoint: Path, dataset_root: Path, episode: int, chunk: in
     half_range = (np.asarray(stats["max"]) - np.asarray(stats["min"])) / 2  # min-max: 1 normalised unit
     taus = torch.arange(n, dtype=torch.float32) * policy.config.stream_dtau
     sigma = tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range  # (n, A)
-    return np.arange(first, last), np.stack(streamed), np.stack(demo), sigma
+    names = ds.meta.features["action"].get("names") or [f"action[{d}]" for d in range(len(half_range))]
+    return np.arange(first, last), np.stack(streamed), np.stack(demo), sigma, list(names)
 
 
 def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, out: Path, dims: list[int] | None):
-    ticks, streamed, demo, sigma = streamed_chunk(checkpoint, dataset_root, episode, chunk)
+    ticks, streamed, demo, sigma, names = streamed_chunk(checkpoint, dataset_root, episode, chunk)
     dims = dims or list(range(streamed.shape[1]))
     fig, axes = plt.subplots(1, len(dims), figsize=(3.4 * len(dims), 3.2), squeeze=False)
     for ax, d in zip(axes[0], dims, strict=True):
@@ -122,7 +132,7 @@ def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, ou
         ax.plot(ticks, demo[:, d], "o-", color="#4c72b0", label="demonstration ξ")
         ax.plot(ticks, streamed[:, d], "s-", color="#c44e52", label="TDP (DDIM init, then streamed)")
         ax.set_xlabel("control tick")
-        ax.set_title(f"action[{d}]", fontsize=9)
+        ax.set_title(f"action[{d}]: {names[d]}", fontsize=9)
     axes[0][0].legend(fontsize=7)
     fig.suptitle(f"One chunk (ticks {ticks[0]}–{ticks[-1]}) of demo episode {episode}, observations replayed",
                  fontsize=9)

@@ -131,7 +131,8 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
-    assert set(results["policies"]) == {"tdp", "tdp_no_tactile"}
+    assert set(results["policies"]) == {"tdp", "tdp_warm_start", "tdp_stream_only", "tdp_no_tactile",
+                                        "tdp_no_tactile_warm_start"}
     out = tmp_path / "tube.png"
     plot = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "plot_results.py"), "tube",

@@ -3,7 +3,7 @@
 A slide gripper (hand x/y/z position-controlled, two coupled fingers squeezed by a force motor) must lift a
 box by 5 cm. Each episode hides the box's mass, friction and crush force: the squeeze force that holds it is
 ``F_req = m·g / (2·μ)`` (two pads, Coulomb friction), and the box is crushed, ending the episode as a failure,
-if the commanded squeeze ever exceeds ``crush = F_req · U(1.3, 2.5)``. No fixed force works for most boxes;
+if the commanded squeeze ever exceeds ``crush = F_req · U(1.5, 2.8)``. No fixed force works for most boxes;
 a slip-reactive grip does. Both finger pads carry MuJoCo's dense ``tactile`` sensor (penetration depth and two
 tangential slip velocities per taxel).
 
@@ -75,7 +75,7 @@ def sample_hidden_object(rng: np.random.Generator, disturbance: bool) -> HiddenO
     mass = rng.uniform(0.05, 0.5)
     friction = rng.uniform(0.3, 1.0)
     half_width = rng.uniform(0.017, 0.023)
-    crush_factor = rng.uniform(1.3, 2.5)
+    crush_factor = rng.uniform(1.5, 2.8)
     xy = tuple(rng.uniform(-0.005, 0.005, size=2))
     pull_fraction = rng.uniform(0.15, 0.25)
     pull_lift = rng.uniform(0.01, 0.03)
