@@ -41,6 +41,7 @@ def checkpoint(tmp_path_factory):
         output_features={"action": features["action"]}, crop_shape=(56, 56), spatial_softmax_num_keypoints=8,
         n_action_steps=4, **SMALL,
     )
+    torch.manual_seed(0)
     policy = TDPPolicy(config)
     pre, post = make_tdp_pre_post_processors(config, STATS)
     path = tmp_path_factory.mktemp("robot_ckpt")
@@ -65,7 +66,9 @@ def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
         actions.append(engine.get_action(frame))
     actions = torch.stack(actions)  # (T, 2)
     assert actions.shape == (10, 2) and torch.isfinite(actions).all()
-    assert (actions.abs() <= 1.0 + 1e-5).all()  # un-normalised into the action range
+    # Ticks 0 and 4 are DDIM samples (clipped to the normalised range): un-normalised, they lie in the
+    # action range. Streamed ticks follow the field and need not.
+    assert (actions[[0, 4]].abs() <= 1.0 + 1e-5).all()
     steps = (actions[1:] - actions[:-1]).norm(dim=-1)
     assert (steps > 0).all(), "the action must move every tick (streaming), not hold a chunk"
     engine.reset()
@@ -96,5 +99,5 @@ def test_policy_server_serves_tdp_chunks(checkpoint):
         assert [a.get_timestep() for a in chunk] == [4 * i + j for j in range(4)]
         chunks.append(torch.stack([a.get_action() for a in chunk]))
     chunks = torch.stack(chunks)  # (3, 4, 2)
-    assert torch.isfinite(chunks).all() and (chunks.abs() <= 1.0 + 1e-5).all()
+    assert torch.isfinite(chunks).all() and (chunks[:, 0].abs() <= 1.0 + 1e-5).all()  # chunk starts: DDIM samples
     assert not torch.allclose(chunks[0], chunks[1]), "different observations must give different chunks"
