@@ -1,7 +1,7 @@
 """Does touch help? TDP on the tactile grasp task with and without ``observation.tactile``, same data and budget,
 clean and disturbed, through the real CLIs.
 
-    python examples/benchmark_tactile.py --tier=cpu      # ~1 h on 2 CPU cores
+    python examples/benchmark_tactile.py --tier=cpu      # ~75 min on 2 CPU cores
     python examples/benchmark_tactile.py --tier=smoke    # a minute; what the test suite runs
 
 Collects (or reuses) tactile-expert demos with ``lerobot-tdp-collect --task=tactile_grasp``, trains ``tdp``
