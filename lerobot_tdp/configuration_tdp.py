@@ -132,8 +132,8 @@ class TDPConfig(PreTrainedConfig):
     drop_input_features: list[str] = field(default_factory=list)
 
     # --- Inference speed -------------------------------------------------------------------------------
-    # torch.compile the U-Net for acting (select_action / predict_action_chunk). The first ticks pay the
-    # compile time (tens of seconds on a CPU); weights and checkpoints are unchanged.
+    # torch.compile the acting U-Net (the EMA copy when kept; else the trained one, training included). The
+    # first call pays the compile time (tens of seconds on a CPU); weights and checkpoints are unchanged.
     compile_model: bool = False
     # torch.compile mode, one of COMPILE_MODES.
     compile_mode: str = "default"

@@ -81,8 +81,8 @@ class TDPModel(nn.Module):
         )  # (B, A)
         timesteps = self.ddim_scheduler.timesteps
         if init is not None:
-            t_max = strength * self.config.num_train_timesteps
-            timesteps = timesteps[timesteps <= t_max] if (timesteps <= t_max).any() else timesteps[-1:]
+            below = timesteps[timesteps <= strength * self.config.num_train_timesteps]
+            timesteps = below if len(below) else timesteps[-1:]
             start = torch.full((batch,), int(timesteps[0]), dtype=torch.long, device=cond.device)
             sample = self.ddim_scheduler.add_noise(init, sample, start)  # (B, A)
         for t in timesteps:
@@ -181,6 +181,8 @@ class TDPPolicy(PreTrainedPolicy):
         if self.ema is not None:
             self.ema.requires_grad_(False)
             self.ema.module.config = config  # one config for both copies (deepcopy made a second)
+        if config.compile_model:
+            self._compile_acting_unet()
         self.reset()
 
     # ---- LeRobot hooks -------------------------------------------------------------------------------
@@ -212,14 +214,12 @@ class TDPPolicy(PreTrainedPolicy):
         """The EMA weights when kept, else the trained ones."""
         return self.ema.module if self.ema is not None else self.model
 
-    def _acting_model(self) -> TDPModel:
-        """``inference_model``, its U-Net compiled on first use when ``compile_model`` (the forward method is
-        wrapped, not the module, so state-dict keys and checkpoints stay the same)."""
-        model = self.inference_model
-        if self.config.compile_model and not getattr(model.unet, "_tdp_compiled", False):
-            model.unet.forward = torch.compile(model.unet.forward, mode=self.config.compile_mode, dynamic=False)
-            model.unet._tdp_compiled = True
-        return model
+    def _compile_acting_unet(self) -> None:
+        """Wrap the acting U-Net's forward in ``torch.compile`` (compiled lazily on its first call). The method
+        is wrapped, not the module, so state-dict keys and checkpoints stay the same."""
+        unet = self.inference_model.unet
+        unet.forward = torch.compile(unet.forward, mode=self.config.compile_mode, dynamic=False)
+        unet._tdp_compiled = True
 
     # ---- training ------------------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
@@ -245,7 +245,7 @@ class TDPPolicy(PreTrainedPolicy):
                 f"Batch size changed from {self._action.shape[0]} to {batch_size} within an episode; "
                 "call reset() first."
             )
-        model = self._acting_model()
+        model = self.inference_model
         cond = self._push_features(model, batch)  # (B, D), shared by DDIM and streaming
         mode = self.config.inference_mode
         boundary = self._tick % self.config.n_action_steps == 0
@@ -272,7 +272,7 @@ class TDPPolicy(PreTrainedPolicy):
         then the field integrated one tick at a time with that same observation (for chunk consumers such
         as LeRobot's async inference). Uses the queued history when ``select_action`` filled it, else the
         batch itself (single step or (B, n_obs_steps, ...))."""
-        model = self._acting_model()
+        model = self.inference_model
         if self._features:
             cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
         else:

@@ -68,10 +68,10 @@ class PushtDisturbedEnv(PushtEnv):
 def make_tactile_grasp(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
     """One TactileGrasp env behind gymnasium's TimeLimit (lerobot-eval reads ``_max_episode_steps``).
     Module-level so that AsyncVectorEnv's forkserver workers can build it."""
-    from . import tactile_grasp
+    from . import TACTILE_GRASP_ID, register_gym_envs
 
-    tactile_grasp.register()
-    return gym.make(tactile_grasp.GYM_ID, max_episode_steps=max_episode_steps, disable_env_checker=True, **gym_kwargs)
+    register_gym_envs()
+    return gym.make(TACTILE_GRASP_ID, max_episode_steps=max_episode_steps, disable_env_checker=True, **gym_kwargs)
 
 
 @EnvConfig.register_subclass("tactile_grasp")
@@ -99,11 +99,11 @@ class TactileGraspEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        from .tactile_grasp import CAMERAS, OBS_TYPES
+        from .tactile_grasp import CAMERAS, OBS_TYPES, tactile_dim
 
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"--env.obs_type={self.obs_type!r} is not one of {OBS_TYPES}.")
-        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        n_tactile = tactile_dim(self.taxels)
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(8,)),

@@ -27,9 +27,6 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from . import TACTILE_GRASP_ID as GYM_ID  # noqa: F401  (re-exported)
-from . import register_gym_envs as register  # noqa: F401
-
 TASK_DESCRIPTION = "Grasp the fragile box and lift it 5 cm without crushing it."
 FPS = 50
 SUBSTEPS = 10  # 10 × 2 ms physics steps per 20 ms control tick
@@ -46,6 +43,11 @@ PAD_HALF = (0.012, 0.02)  # taxel area half extents (m) along y (width) and z (h
 FINGER_OPEN_X = 0.045  # inner pad face |x| with the fingers fully open
 DEPTH_SCALE = 1e3  # m → mm
 SLIP_SCALE = 1e2  # m/s → cm/s
+
+
+def tactile_dim(taxels: tuple[int, int]) -> int:
+    """Length of ``observation.tactile``: 2 pads × 3 channels × the taxel grid."""
+    return 2 * 3 * taxels[0] * taxels[1]
 
 
 @dataclass(frozen=True)
@@ -176,7 +178,7 @@ class TactileGraspEnv(gym.Env):
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
         self.data = mujoco.MjData(self.model)
         self._ids()
-        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        n_tactile = tactile_dim(self.taxels)
         obs = {
             "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
             "tactile": spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
@@ -202,7 +204,8 @@ class TactileGraspEnv(gym.Env):
         self._hand_qpos = [m.jnt_qposadr[m.joint(n).id] for n in ("hand_x", "hand_y", "hand_z")]
         self._hand_qvel = [m.jnt_dofadr[m.joint(n).id] for n in ("hand_x", "hand_y", "hand_z")]
         self._finger_qpos = m.jnt_qposadr[m.joint("finger_left").id]
-        self._pad_geoms = {m.geom("pad_left").id, m.geom("pad_right").id}
+        self._pad_left, self._pad_right = m.geom("pad_left").id, m.geom("pad_right").id
+        self._pad_geoms = {self._pad_left, self._pad_right}
         self._sensor_adr = [m.sensor(n).adr[0] for n in ("tactile_left", "tactile_right")]
         self._sensor_dim = int(m.sensor("tactile_left").dim[0])
 
@@ -277,13 +280,12 @@ class TactileGraspEnv(gym.Env):
         return not self._crushed and self.lift >= LIFT_SUCCESS and self.both_pads_touch()
 
     def pad_contacts(self) -> tuple[bool, bool]:
-        left, right = self.model.geom("pad_left").id, self.model.geom("pad_right").id
         touching = set()
         for c in self.data.contact[: self.data.ncon]:
             pair = {int(c.geom1), int(c.geom2)}
             if self._object_geom in pair:
                 touching |= pair & self._pad_geoms
-        return left in touching, right in touching
+        return self._pad_left in touching, self._pad_right in touching
 
     def both_pads_touch(self) -> bool:
         return all(self.pad_contacts())
@@ -373,7 +375,7 @@ class TactileGraspTask:
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)
-        n_tactile = 2 * 3 * self.taxels[0] * self.taxels[1]
+        n_tactile = tactile_dim(self.taxels)
         features = {
             "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
             "observation.tactile": {"dtype": "float32", "shape": (n_tactile,), "names": None},
