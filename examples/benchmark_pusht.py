@@ -11,6 +11,11 @@ variant with ``lerobot-eval`` on the same seeds, on ``pusht`` and on ``pusht_dis
 kicks); measure per-tick latency in-process on the trained weights. Inference variants reuse the trained
 weights through CLI overrides. Results: ``examples/results/pusht_<tier>.json`` and ``.md``.
 
+Tuning pass (same data and budget, one training-side change per policy, see ``RUNS``)::
+
+    python examples/benchmark_pusht.py --tier=cpu --results=examples/results/pusht_cpu_tuning.json \
+        --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,diffusion_sample_ddim2,diffusion_sample_n4
+
 Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net
 widths, horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched:
 DP's LeRobot preset optimizer is Adam, TDP's AdamW (same β, weight decay 1e-6); DP's convolutional U-Net
@@ -32,6 +37,7 @@ from pathlib import Path
 
 from lerobot_tdp.benchmarks import (
     checkpoint_tick_latency,
+    comparisons_table,
     eval_scores,
     markdown_table,
     run_cli,
@@ -71,22 +77,58 @@ TIERS = {
                 eval_episodes=100, device="cuda", num_workers=8),
 }
 
+# trained run → (policy type, extra lerobot-train overrides). Every run gets the same data and budget.
+RUNS = {
+    "tdp": ("tdp", []),
+    "diffusion": ("diffusion", []),
+    # Tuning pass, one training-side change per policy aimed at its weak spot (--policies=<tuning names>):
+    # a wider tube for TDP's boundary errors, sample prediction for DP's few-step denoising.
+    "tdp_sigma0_0.2": ("tdp", ["--policy.sigma0=0.2"]),
+    "diffusion_sample": ("diffusion", ["--policy.prediction_type=sample"]),
+}
+DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
+DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 # name → (trained run, lerobot-eval overrides). Inference variants reuse the run's weights.
 POLICIES = {
     "tdp": ("tdp", []),
     "tdp_ddim10": ("tdp", ["--policy.num_inference_steps=10"]),
     "tdp_warm_start": ("tdp", ["--policy.boundary_init=warm_start"]),
-    "diffusion": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]),
-    "diffusion_ddim2": ("diffusion", ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]),
+    "diffusion": ("diffusion", DP_DDIM10),
+    "diffusion_ddim2": ("diffusion", DP_DDIM2),
     "diffusion_ddpm100": ("diffusion", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]),
+    # Re-planning every 4 ticks instead of 8: the usual lever for a chunked policy's reactivity, given to both.
+    "diffusion_n4": ("diffusion", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+    "tdp_n4": ("tdp", ["--policy.n_action_steps=4"]),
     "tdp_stream_only": ("tdp", ["--policy.inference_mode=stream_only"]),
     "tdp_open_loop_stream": ("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": ("tdp", ["--policy.inference_mode=diffusion_only"]),
 }
+TUNING = {
+    "tdp_sigma0_0.2": ("tdp_sigma0_0.2", []),
+    "tdp_sigma0_0.2_warm_start": ("tdp_sigma0_0.2", ["--policy.boundary_init=warm_start"]),
+    "tdp_sigma0_0.2_stream_only": ("tdp_sigma0_0.2", ["--policy.inference_mode=stream_only"]),
+    "diffusion_sample": ("diffusion_sample", DP_DDIM10),
+    "diffusion_sample_ddim2": ("diffusion_sample", DP_DDIM2),
+    "diffusion_sample_n4": ("diffusion_sample", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+}
+ALL_POLICIES = {**POLICIES, **TUNING}
 EVAL_SEED = 100000
+# (a, b, condition) reported as paired differences on the same seeds: the goals, then the tuned variants.
+COMPARISONS = [
+    ("tdp", "diffusion", "clean"), ("tdp", "tdp_ddim10", "clean"), ("diffusion_ddim2", "diffusion", "clean"),
+    ("tdp", "diffusion", "disturbed"), ("tdp_warm_start", "diffusion", "disturbed"),
+    ("tdp_warm_start", "tdp_ddim10", "clean"), ("tdp_stream_only", "diffusion", "clean"),
+    ("tdp_stream_only", "diffusion", "disturbed"), ("diffusion_n4", "tdp_warm_start", "clean"),
+    ("tdp_warm_start", "diffusion_n4", "disturbed"), ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
+    ("tdp_open_loop_stream", "tdp", "disturbed"),
+    ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "clean"),
+    ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "disturbed"),
+    ("diffusion_sample_ddim2", "diffusion_sample", "clean"),
+]
 
 
-def train_args(kind: str, tier: Tier, data: Path, out: Path) -> list[str]:
+def train_args(run: str, tier: Tier, data: Path, out: Path) -> list[str]:
+    kind, run_overrides = RUNS[run]
     widths = "[" + ",".join(map(str, tier.widths)) + "]"
     common = [
         f"--policy.type={kind}", f"--policy.down_dims={widths}", f"--policy.optimizer_lr={tier.lr}",
@@ -98,7 +140,7 @@ def train_args(kind: str, tier: Tier, data: Path, out: Path) -> list[str]:
     ]
     if kind == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
         common += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-    return common
+    return common + run_overrides
 
 
 def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
@@ -119,13 +161,14 @@ def main() -> None:
     parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
     parser.add_argument("--work_dir", type=Path, default=None, help="default outputs/benchmark/pusht_<tier>")
     parser.add_argument("--results", type=Path, default=None, help="default examples/results/pusht_<tier>.json")
-    parser.add_argument("--policies", default=",".join(POLICIES), help="comma-separated subset of " + ",".join(POLICIES))
+    parser.add_argument("--policies", default=",".join(POLICIES),
+                        help="comma-separated names from " + ",".join(ALL_POLICIES) + " (default: all but the tuning pass)")
     args = parser.parse_args()
     tier = TIERS[args.tier]
     names = args.policies.split(",")
-    unknown = sorted(set(names) - set(POLICIES))
+    unknown = sorted(set(names) - set(ALL_POLICIES))
     if unknown:
-        parser.error(f"unknown policies {unknown}; choose from {list(POLICIES)}")
+        parser.error(f"unknown policies {unknown}; choose from {list(ALL_POLICIES)}")
     work = args.work_dir or Path("outputs/benchmark") / f"pusht_{args.tier}"
     results_path = args.results or Path("examples/results") / f"pusht_{args.tier}.json"
     started = time.time()
@@ -137,33 +180,33 @@ def main() -> None:
     collection = json.loads((data / "meta" / "collection.json").read_text())
 
     runs = {}
-    for kind in sorted({POLICIES[n][0] for n in names}):
-        out = work / "train" / kind
+    for run in sorted({ALL_POLICIES[n][0] for n in names}):
+        out = work / "train" / run
         checkpoint = out / "checkpoints" / f"{tier.steps:06d}" / "pretrained_model"
-        log_path = work / "train" / f"{kind}.log"
+        log_path = work / "train" / f"{run}.log"
         if not checkpoint.exists():
             if out.exists():
                 raise FileExistsError(f"{out} holds an unfinished run; remove it or finish it with --resume=true.")
             t0 = time.time()
-            _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(kind, tier, data, out)], log_path)
-            (work / "train" / f"{kind}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
-        stats = json.loads((work / "train" / f"{kind}.json").read_text())
-        runs[kind] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
-        print(f"[{kind}] trained: {runs[kind]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True)
+            _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(run, tier, data, out)], log_path)
+            (work / "train" / f"{run}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
+        stats = json.loads((work / "train" / f"{run}.json").read_text())
+        runs[run] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
+        print(f"[{run}] trained: {runs[run]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True)
 
     policies = {}
     for name in names:
-        kind, overrides = POLICIES[name]
-        checkpoint = runs[kind]["checkpoint"]
-        entry = {}
+        run, overrides = ALL_POLICIES[name]
+        checkpoint = runs[run]["checkpoint"]
+        entry = {"train_run": run, "train_overrides": RUNS[run][1], "eval_overrides": overrides}
         for condition in ("clean", "disturbed"):
             out = work / "eval" / f"{name}_{condition}"
             if out.exists():
                 shutil.rmtree(out)
             entry[condition] = evaluate(checkpoint, overrides, tier, condition == "disturbed", out)
         entry["latency_ms"] = checkpoint_tick_latency(checkpoint, overrides, INPUT_SHAPES, tier.latency_ticks)
-        entry["train_samples_per_s"] = runs[kind]["samples_per_s"]
-        entry["train_peak_rss_mb"] = runs[kind]["peak_rss_mb"]
+        entry["train_samples_per_s"] = runs[run]["samples_per_s"]
+        entry["train_peak_rss_mb"] = runs[run]["peak_rss_mb"]
         policies[name] = entry
         print(f"[{name}] clean {entry['clean']}  disturbed {entry['disturbed']}  latency {entry['latency_ms']}", flush=True)
 
@@ -179,7 +222,11 @@ def main() -> None:
         "policies": policies,
     }
     write_results(results, results_path)
-    print("\n" + markdown_table(results) + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}")
+    comparisons = comparisons_table(results, COMPARISONS)
+    with results_path.with_suffix(".md").open("a") as md:
+        md.write("\n" + comparisons + "\n")
+    print("\n" + markdown_table(results) + "\n\n" + comparisons
+          + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}")
 
 
 if __name__ == "__main__":

@@ -1,14 +1,20 @@
 """Figures for the README from the benchmark results and a trained checkpoint.
 
     python examples/plot_results.py scores examples/results/pusht_cpu.json
-    python examples/plot_results.py latency examples/results/pusht_cpu.json
+    python examples/plot_results.py latency examples/results/pusht_cpu.json --policies=tdp,diffusion,diffusion_ddpm100
     python examples/plot_results.py tube --checkpoint CKPT --dataset DATA_ROOT --episode 0 --chunk 3 \\
-        --out examples/results/pusht_cpu_tube.png
+        --out examples/results/tactile_grasp_cpu_tube.png
+    python examples/plot_results.py rollout --checkpoint CKPT --seed 100000 --chunk 3 --kick_offset 2 \\
+        --out examples/results/pusht_cpu_rollout.png
 
 ``scores``: success rate clean vs disturbed per policy. ``latency``: histogram of per-tick ``select_action``
 latency (the ``ticks_ms`` the benchmark stored). ``tube``: the actions TDP streams over one chunk when fed,
 tick by tick, the observations of a recorded demonstration, against that demonstration's actions (the
-nominal trajectory ξ) and the training tube ξ ± σ(τ), σ(τ) = σ0·e^{−kτ}, in action units.
+nominal trajectory ξ) and the training tube ξ ± σ(τ), σ(τ) = σ0·e^{−kτ}, in action units. ``rollout``: a
+closed-loop Push-T (state) episode run twice from the same seed and noise, once with a block kick
+``kick_offset`` ticks into chunk ``chunk``; over that chunk, the actions TDP streams with fresh observations
+against the chunk's nominal trajectory (the same DDIM init streamed with the chunk-start observation held,
+as an open-loop chunked policy would execute it) and the tube around it.
 """
 
 from __future__ import annotations
@@ -56,12 +62,20 @@ def _latency_series(results: dict) -> dict[str, list[float]]:
     return {f"{name} [{widths}]": r["ticks_ms"] for name, r in rows.items() if r.get("ticks_ms")}
 
 
-def plot_latency(results_path: Path, out: Path) -> Path:
+def plot_latency(results_path: Path, out: Path, policies: list[str] | None = None) -> Path:
+    """Histogram of per-tick latency; ``policies`` picks the series (default: all but the ablations)."""
     results = json.loads(results_path.read_text())
+    series = _latency_series(results)
+    if policies:
+        missing = sorted(set(policies) - set(series))
+        if missing:
+            raise ValueError(f"{results_path} has no per-tick latencies for {missing}; it has {sorted(series)}.")
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
     plotted = 0
-    for name, ticks in _latency_series(results).items():
-        if "no_grad" in name or "ddim2" in name or "only" in name or "open_loop" in name:
+    for name, ticks in series.items():
+        if policies and name not in policies:
+            continue
+        if not policies and ("no_grad" in name or "ddim2" in name or "only" in name or "open_loop" in name):
             continue
         ticks = np.asarray(ticks)
         bins = np.logspace(np.log10(max(ticks.min(), 0.05)), np.log10(ticks.max() * 1.05), 40)
@@ -142,6 +156,103 @@ def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, ou
     return out
 
 
+def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | None):
+    """One closed-loop Push-T (state) episode of TDP from ``reset(seed)`` up to the end of chunk ``chunk``,
+    with one block kick ``kick_offset`` ticks into that chunk (none if None). Returns (ticks, streamed actions (n, 2),
+    nominal chunk (n, 2), tube half-width (n, 2), kick info or None), in action units (px)."""
+    import torch
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_tdp import TDPPolicy
+    from lerobot_tdp.envs.disturbances import KickSchedule, PushTKickWrapper
+    from lerobot_tdp.envs.pusht import make_pusht_env, observation_to_frame
+    from lerobot_tdp.tube import tube_width
+
+    policy = TDPPolicy.from_pretrained(checkpoint).eval()
+    if policy.config.boundary_init != "noise" or policy.config.inference_mode != "tdp":
+        raise ValueError("the rollout figure needs boundary_init='noise' and inference_mode='tdp'.")
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    n = policy.config.n_action_steps
+    first = chunk * n
+    if kick_offset is not None and not 0 < kick_offset < n:
+        raise ValueError(f"kick_offset must be in [1, n_action_steps - 1 = {n - 1}], got {kick_offset}.")
+    schedule = (KickSchedule(num_kicks=1, first_step=first + kick_offset, last_step=first + kick_offset)
+                if kick_offset is not None else KickSchedule(num_kicks=0))
+    env = PushTKickWrapper(make_pusht_env("state"), schedule)
+    obs, _ = env.reset(seed=seed)
+    torch.manual_seed(seed)
+    policy.reset()
+    streamed, nominal, kick = [], None, None
+    for t in range(first + n):
+        frame = {k: torch.from_numpy(v).unsqueeze(0) for k, v in observation_to_frame(obs).items()}
+        batch = pre({**frame, "task": [""]})
+        with torch.inference_mode():
+            if t == first:  # same noise for the executed init and the open-loop chunk → the same init
+                noise = torch.randn(1, policy.model.action_dim, generator=torch.Generator().manual_seed(seed + t))
+                action = policy.select_action(batch, noise=noise)
+                nominal = post(policy.predict_action_chunk(batch, noise=noise)[0]).cpu().numpy()  # (n, A)
+            else:
+                action = policy.select_action(batch)
+            action = post(action)[0].cpu().numpy()  # (A,)
+        if t >= first:
+            streamed.append(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        kick = info.get("kick", kick)
+        if (terminated or truncated) and t < first + n - 1:
+            raise ValueError(f"seed {seed}: the episode ended at tick {t}, before chunk {chunk} was over.")
+    half_range = _action_half_range(checkpoint)
+    taus = torch.arange(n, dtype=torch.float32) * policy.config.stream_dtau
+    sigma = tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range  # (n, A)
+    return np.arange(first, first + n), np.stack(streamed), nominal, sigma, kick
+
+
+def _action_half_range(checkpoint: Path) -> np.ndarray:
+    """Half the min-max action range the checkpoint's normaliser maps to [-1, 1] (one normalised unit)."""
+    from safetensors.torch import load_file
+
+    for path in sorted(Path(checkpoint).glob("policy_*processor_step_*.safetensors")):
+        stats = load_file(path)
+        if "action.min" in stats:
+            return ((stats["action.max"] - stats["action.min"]) / 2).numpy()
+    raise ValueError(f"{checkpoint} holds no min-max action statistics (normalization_mapping ACTION must be MIN_MAX).")
+
+
+def plot_rollout(checkpoint: Path, seed: int, chunk: int, kick_offset: int, out: Path) -> Path:
+    ticks, kicked, nominal, sigma, kick = rollout_chunk(checkpoint, seed, chunk, kick_offset)
+    _, calm, calm_nominal, _, _ = rollout_chunk(checkpoint, seed, chunk, None)
+    if kick is None:
+        raise ValueError(f"seed {seed}: no kick could be placed at tick {ticks[0] + kick_offset} (block near the agent "
+                         "or the edge); choose another seed or offset.")
+    if not np.allclose(nominal, calm_nominal, atol=1e-3):
+        raise RuntimeError("the two rollouts diverged before the kick; the figure needs a deterministic policy.")
+    deviation = np.linalg.norm(kicked - calm, axis=1)
+    print(f"kick during tick {kick['step']}'s env step: displacement {[f'{x:.1f}' for x in kick['displacement']]} px, "
+          f"rotation {kick['rotation']:.2f} rad; |kicked - unkicked| action per tick (px): "
+          f"{[f'{x:.1f}' for x in deviation]}")
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    for d, ax in enumerate(axes[:2]):
+        ax.fill_between(ticks, nominal[:, d] - sigma[:, d], nominal[:, d] + sigma[:, d], color="#4c72b0", alpha=0.2,
+                        label="tube around the nominal chunk")
+        ax.plot(ticks, nominal[:, d], "o-", color="#4c72b0", label="nominal chunk (chunk-start obs.)")
+        ax.plot(ticks, calm[:, d], "^--", color="#55a868", label="TDP streamed, no kick")
+        ax.plot(ticks, kicked[:, d], "s-", color="#c44e52", label="TDP streamed, block kicked")
+        ax.axvline(kick["step"] + 0.5, color="k", linestyle=":", label="kick (first seen next tick)")
+        ax.set_xlabel("control tick")
+        ax.set_title(f"action {'xy'[d]} (px)", fontsize=9)
+    axes[0].legend(fontsize=7)
+    axes[2].plot(ticks, deviation, "s-", color="#c44e52")
+    axes[2].axvline(kick["step"] + 0.5, color="k", linestyle=":")
+    axes[2].set_xlabel("control tick")
+    axes[2].set_title("|kicked − unkicked| streamed action (px)", fontsize=9)
+    fig.suptitle(f"Closed-loop Push-T rollout, seed {seed}, chunk {chunk}: block kicked by "
+                 f"{np.linalg.norm(kick['displacement']):.0f} px / {kick['rotation']:.2f} rad after tick {kick['step']}'s action",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="figure", required=True)
@@ -149,6 +260,14 @@ def main() -> None:
         p = sub.add_parser(name)
         p.add_argument("results", type=Path)
         p.add_argument("--out", type=Path, default=None)
+        if name == "latency":
+            p.add_argument("--policies", default=None, help="comma-separated series to plot")
+    p = sub.add_parser("rollout")
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--seed", type=int, default=100000)
+    p.add_argument("--chunk", type=int, default=3)
+    p.add_argument("--kick_offset", type=int, default=2)
+    p.add_argument("--out", type=Path, required=True)
     p = sub.add_parser("tube")
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--dataset", type=Path, required=True)
@@ -160,7 +279,10 @@ def main() -> None:
     if args.figure == "scores":
         out = plot_scores(args.results, args.out or args.results.with_name(args.results.stem + "_scores.png"))
     elif args.figure == "latency":
-        out = plot_latency(args.results, args.out or args.results.with_name(args.results.stem + "_latency.png"))
+        out = plot_latency(args.results, args.out or args.results.with_name(args.results.stem + "_latency.png"),
+                           args.policies.split(",") if args.policies else None)
+    elif args.figure == "rollout":
+        out = plot_rollout(args.checkpoint, args.seed, args.chunk, args.kick_offset, args.out)
     else:
         out = plot_tube(args.checkpoint, args.dataset, args.episode, args.chunk, args.out, args.dims)
     print(f"wrote {out}")

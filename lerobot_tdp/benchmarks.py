@@ -121,11 +121,13 @@ def _recorded_lengths(root: Path) -> list[int]:
     return [int(n) for n in episodes.sort_values("episode_index")["length"]]
 
 
-def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict[str, float]:
-    """pc_success and avg_max_reward of lerobot-eval's ``eval_info.json``, and the mean number of steps
-    over the successful episodes (NaN when none succeeded or lengths are unknown)."""
+def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
+    """pc_success and avg_max_reward of lerobot-eval's ``eval_info.json``, the mean number of steps over the
+    successful episodes (NaN when none succeeded or lengths are unknown), and every episode's outcome under
+    ``episodes`` (``success``, ``max_reward``, in lerobot-eval's episode order) for paired comparisons."""
     overall = eval_info["overall"]
-    successes = [s for task in eval_info["per_task"] for s in task["metrics"]["successes"]]
+    successes = [bool(s) for task in eval_info["per_task"] for s in task["metrics"]["successes"]]
+    max_rewards = [float(r) for task in eval_info["per_task"] for r in task["metrics"]["max_rewards"]]
     steps = float("nan")
     if lengths is not None:
         if len(lengths) != len(successes):
@@ -133,7 +135,46 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict[
         won = [n for n, s in zip(lengths, successes, strict=True) if s]
         steps = float(np.mean(won)) if won else float("nan")
     return {"pc_success": float(overall["pc_success"]), "avg_max_reward": float(overall["avg_max_reward"]),
-            "mean_steps_success": steps}
+            "mean_steps_success": steps, "episodes": {"success": successes, "max_reward": max_rewards}}
+
+
+def paired_difference(results: dict, a: str, b: str, condition: str, metric: str = "success",
+                      num_resamples: int = 10_000, seed: int = 0) -> dict[str, float]:
+    """Mean per-episode difference a − b on the same seeds (``success`` in points of %, or ``max_reward``),
+    with a 95 % paired-bootstrap interval: the seeds are resampled, each keeping both policies' outcomes.
+
+        d_i = m_a(seed_i) − m_b(seed_i),  mean = Σ d_i / n,  CI = 2.5 / 97.5 percentiles of resampled means
+    """
+    outcomes = []
+    for name in (a, b):
+        episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
+        if episodes is None:
+            raise ValueError(f"results['policies']['{name}']['{condition}'] has no per-episode outcomes "
+                             "('episodes'); rerun the benchmark.")
+        if metric not in episodes:
+            raise ValueError(f"unknown metric {metric!r}; expected one of {sorted(episodes)}.")
+        outcomes.append(np.asarray(episodes[metric], dtype=float))
+    if len(outcomes[0]) != len(outcomes[1]):
+        raise ValueError(f"'{a}' has {len(outcomes[0])} {condition} episodes, '{b}' has {len(outcomes[1])}.")
+    scale = 100.0 if metric == "success" else 1.0
+    d = (outcomes[0] - outcomes[1]) * scale  # (n,)
+    resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)
+    return {"mean": float(d.mean()), "ci95_low": float(np.percentile(resampled, 2.5)),
+            "ci95_high": float(np.percentile(resampled, 97.5))}
+
+
+def comparisons_table(results: dict, pairs: list[tuple[str, str, str]]) -> str:
+    """Markdown rows of ``paired_difference`` for (a, b, condition) triples whose policies are in ``results``."""
+    lines = ["| comparison (same seeds) | condition | success a − b (points, 95 % CI) | avg max reward a − b (95 % CI) |",
+             "|---|---|---|---|"]
+    for a, b, condition in pairs:
+        if a not in results["policies"] or b not in results["policies"]:
+            continue
+        s = paired_difference(results, a, b, condition, "success")
+        r = paired_difference(results, a, b, condition, "max_reward")
+        lines.append(f"| {a} − {b} | {condition} | {s['mean']:+.0f} ({s['ci95_low']:+.0f} … {s['ci95_high']:+.0f}) "
+                     f"| {r['mean']:+.3f} ({r['ci95_low']:+.3f} … {r['ci95_high']:+.3f}) |")
+    return "\n".join(lines)
 
 
 def train_samples_per_s(train_log: str) -> float:

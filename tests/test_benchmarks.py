@@ -1,8 +1,10 @@
 """Benchmark pieces (metrics, results schema) and a smoke run of examples/benchmark_pusht.py."""
 
 import copy
+import importlib.util
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +13,10 @@ import numpy as np
 import pytest
 
 from lerobot_tdp.benchmarks import (
+    comparisons_table,
     episode_lengths_from_recording,
     markdown_table,
+    paired_difference,
     scores_from_eval,
     train_samples_per_s,
     validate_results,
@@ -35,7 +39,8 @@ def test_scores_average_steps_over_successful_episodes_only():
     info = _eval_info([True, False, True], [1.0, 0.4, 1.0])
     scores = scores_from_eval(info, [100, 300, 140])
     assert scores == {"pc_success": pytest.approx(200 / 3), "avg_max_reward": pytest.approx(0.8),
-                      "mean_steps_success": 120.0}
+                      "mean_steps_success": 120.0,
+                      "episodes": {"success": [True, False, True], "max_reward": [1.0, 0.4, 1.0]}}
     assert math.isnan(scores_from_eval(_eval_info([False], [0.1]), [300])["mean_steps_success"])
     with pytest.raises(ValueError, match="2 episode lengths for 3"):
         scores_from_eval(info, [1, 2])
@@ -90,6 +95,56 @@ def test_markdown_table_shows_missing_steps_as_a_dash():
     assert "| tdp | 40.0 | 0.700 | – |" in markdown_table(results)
 
 
+def _paired_results(a_success, b_success, a_reward=None, b_reward=None):
+    def entry(success, reward):
+        reward = reward or [float(x) for x in success]
+        return {"clean": {"episodes": {"success": success, "max_reward": reward}}}
+
+    return {"policies": {"a": entry(a_success, a_reward), "b": entry(b_success, b_reward)}}
+
+
+def test_paired_difference_is_per_seed_and_its_interval_covers_the_mean():
+    same = _paired_results([True, False, True, False], [True, False, True, False])
+    assert paired_difference(same, "a", "b", "clean") == {"mean": 0.0, "ci95_low": 0.0, "ci95_high": 0.0}
+    # a wins 6 of 10 seeds where b fails, never the reverse: +60 points, the interval stays above zero
+    wins = _paired_results([True] * 6 + [False] * 4, [False] * 10)
+    d = paired_difference(wins, "a", "b", "clean")
+    assert d["mean"] == pytest.approx(60.0) and 0 < d["ci95_low"] < 60 < d["ci95_high"] <= 100
+    # same success rate, different seeds: the mean difference is 0 but the paired interval is wide
+    swapped = _paired_results([True] * 5 + [False] * 5, [False] * 5 + [True] * 5)
+    d = paired_difference(swapped, "a", "b", "clean")
+    assert d["mean"] == 0.0 and d["ci95_low"] <= -30 and d["ci95_high"] >= 30
+    r = paired_difference(_paired_results([True], [True], [0.9], [0.5]), "a", "b", "clean", "max_reward")
+    assert r["mean"] == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="no per-episode outcomes"):
+        paired_difference({"policies": {"a": {"clean": {}}, "b": {"clean": {}}}}, "a", "b", "clean")
+    with pytest.raises(ValueError, match="'a' has 2 clean episodes, 'b' has 1"):
+        paired_difference(_paired_results([True, True], [True]), "a", "b", "clean")
+    table = comparisons_table(wins, [("a", "b", "clean"), ("a", "missing", "clean")])
+    assert "| a − b | clean | +60 (" in table and "missing" not in table
+
+
+def _load_example(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses resolve their module by name
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_path):
+    bench = _load_example("benchmark_pusht")
+    assert {run for run, _ in bench.ALL_POLICIES.values()} == set(bench.RUNS)
+    tier = bench.TIERS["cpu"]
+    base = {kind: bench.train_args(kind, tier, tmp_path / "data", tmp_path / "out") for kind in ("tdp", "diffusion")}
+    for run, (kind, overrides) in bench.RUNS.items():
+        args = bench.train_args(run, tier, tmp_path / "data", tmp_path / "out")
+        assert args == base[kind] + overrides, run
+    assert "--policy.horizon=16" in base["diffusion"] and "--policy.n_action_steps=8" in base["diffusion"]
+    assert bench.train_args("tdp_sigma0_0.2", tier, tmp_path, tmp_path)[-1] == "--policy.sigma0=0.2"
+    assert not set(bench.TUNING) & set(bench.POLICIES)  # the default run trains only tdp and diffusion
+
+
 @pytest.mark.e2e
 def test_benchmark_script_smoke_run(tmp_path):
     results_path = tmp_path / "pusht_smoke.json"
@@ -103,8 +158,11 @@ def test_benchmark_script_smoke_run(tmp_path):
     validate_results(results)
     assert set(results["policies"]) == {
         "tdp", "tdp_ddim10", "tdp_warm_start", "diffusion", "diffusion_ddim2", "diffusion_ddpm100",
-        "tdp_stream_only", "tdp_open_loop_stream", "tdp_diffusion_only",
+        "diffusion_n4", "tdp_n4", "tdp_stream_only", "tdp_open_loop_stream", "tdp_diffusion_only",
     }
+    assert results["policies"]["diffusion_n4"]["eval_overrides"][-1] == "--policy.n_action_steps=4"
+    assert len(results["policies"]["tdp"]["clean"]["episodes"]["success"]) == 2
+    assert "| tdp − diffusion | clean |" in results_path.with_suffix(".md").read_text()
     assert results["dataset"]["episodes"] == 3
     # inference variants share trained weights: same training throughput figure within a run
     assert results["policies"]["tdp"]["train_samples_per_s"] == results["policies"]["tdp_ddim10"]["train_samples_per_s"]
@@ -117,6 +175,17 @@ def test_benchmark_script_smoke_run(tmp_path):
                                f"--out={out}"], capture_output=True, text=True, timeout=300, cwd=ROOT)
         assert plot.returncode == 0, plot.stderr[-3000:]
         assert out.stat().st_size > 10_000
+    # closed-loop rollout figure: identical until the kick is observed, then the streamed actions react
+    checkpoint = tmp_path / "work" / "train" / "tdp" / "checkpoints" / "000004" / "pretrained_model"
+    out = tmp_path / "rollout.png"
+    plot = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_results.py"), "rollout",
+                           f"--checkpoint={checkpoint}", "--chunk=1", "--kick_offset=2", f"--out={out}"],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert plot.returncode == 0, plot.stderr[-3000:]
+    assert out.stat().st_size > 10_000
+    printed = re.search(r"per tick \(px\): \[(.*)\]", plot.stdout).group(1)
+    deviation = [float(x) for x in printed.replace("'", "").split(",")]
+    assert len(deviation) == 8 and deviation[:3] == [0.0, 0.0, 0.0] and deviation[-1] > 0.0, deviation
 
 
 @pytest.mark.e2e
