@@ -1,7 +1,7 @@
 """Side-by-side benchmark on Push-T (state): TDP vs LeRobot's Diffusion Policy, same data and budget,
 clean and disturbed, through the real CLIs.
 
-    python examples/benchmark_pusht.py --tier=cpu      # ~2 h on 2 CPU cores
+    python examples/benchmark_pusht.py --tier=cpu      # ~70 min on 2 CPU cores
     python examples/benchmark_pusht.py --tier=gpu      # paper-sized widths, needs CUDA
     python examples/benchmark_pusht.py --tier=smoke    # minutes; what the test suite runs
 
@@ -14,7 +14,7 @@ weights through CLI overrides. Results: ``examples/results/pusht_<tier>.json`` a
 Tuning pass (same data and budget, one training-side change per policy, see ``RUNS``)::
 
     python examples/benchmark_pusht.py --tier=cpu --results=examples/results/pusht_cpu_tuning.json \
-        --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,diffusion_sample_ddim2,diffusion_sample_n4
+        --compare_with=examples/results/pusht_cpu.json --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,diffusion_sample_ddim2,diffusion_sample_n4
 
 Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net
 widths, horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched:
@@ -121,9 +121,15 @@ COMPARISONS = [
     ("tdp_stream_only", "diffusion", "disturbed"), ("diffusion_n4", "tdp_warm_start", "clean"),
     ("tdp_warm_start", "diffusion_n4", "disturbed"), ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
     ("tdp_open_loop_stream", "tdp", "disturbed"),
+    # tuning pass: each tuned run against its untuned self, then the tuned policies against each other
+    ("tdp_sigma0_0.2", "tdp", "clean"), ("tdp_sigma0_0.2", "tdp", "disturbed"),
+    ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "clean"), ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "disturbed"),
+    ("diffusion_sample", "diffusion", "clean"), ("diffusion_sample", "diffusion", "disturbed"),
+    ("diffusion_sample_n4", "diffusion_n4", "clean"), ("diffusion_sample_n4", "diffusion_n4", "disturbed"),
+    ("diffusion_sample_ddim2", "diffusion_sample", "clean"),
+    ("tdp", "diffusion_sample_ddim2", "clean"), ("tdp", "diffusion_sample_ddim2", "disturbed"),
     ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "clean"),
     ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "disturbed"),
-    ("diffusion_sample_ddim2", "diffusion_sample", "clean"),
 ]
 
 
@@ -156,11 +162,28 @@ def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool
     return eval_scores(cmd, out, tier.eval_episodes)
 
 
+def comparison_pool(results: dict, compare_with: Path | None) -> tuple[dict, list[tuple[str, str, str]]]:
+    """This run's policies plus those of ``compare_with`` (checked to share the eval seeds and episode count),
+    and the COMPARISONS that involve at least one policy of this run."""
+    pool = results
+    if compare_with is not None:
+        other = json.loads(Path(compare_with).read_text())
+        for key in ("eval_seed", "eval_episodes", "episode_length"):
+            if other["budget"].get(key) != results["budget"][key]:
+                raise ValueError(f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
+                                 f"{results['budget'][key]!r}; paired comparisons need the same seeds.")
+        pool = {**results, "policies": {**other["policies"], **results["policies"]}}
+    pairs = [p for p in COMPARISONS if p[0] in results["policies"] or p[1] in results["policies"]]
+    return pool, pairs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
     parser.add_argument("--work_dir", type=Path, default=None, help="default outputs/benchmark/pusht_<tier>")
     parser.add_argument("--results", type=Path, default=None, help="default examples/results/pusht_<tier>.json")
+    parser.add_argument("--compare_with", type=Path, default=None,
+                        help="results file of the same tier and eval seeds whose policies join the paired comparisons")
     parser.add_argument("--policies", default=",".join(POLICIES),
                         help="comma-separated names from " + ",".join(ALL_POLICIES) + " (default: all but the tuning pass)")
     args = parser.parse_args()
@@ -222,7 +245,7 @@ def main() -> None:
         "policies": policies,
     }
     write_results(results, results_path)
-    comparisons = comparisons_table(results, COMPARISONS)
+    comparisons = comparisons_table(*comparison_pool(results, args.compare_with))
     with results_path.with_suffix(".md").open("a") as md:
         md.write("\n" + comparisons + "\n")
     print("\n" + markdown_table(results) + "\n\n" + comparisons

@@ -98,7 +98,8 @@ def test_markdown_table_shows_missing_steps_as_a_dash():
 def _paired_results(a_success, b_success, a_reward=None, b_reward=None):
     def entry(success, reward):
         reward = reward or [float(x) for x in success]
-        return {"clean": {"episodes": {"success": success, "max_reward": reward}}}
+        outcomes = {"episodes": {"success": success, "max_reward": reward}}
+        return {"clean": outcomes, "disturbed": outcomes}
 
     return {"policies": {"a": entry(a_success, a_reward), "b": entry(b_success, b_reward)}}
 
@@ -143,6 +144,23 @@ def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_
     assert "--policy.horizon=16" in base["diffusion"] and "--policy.n_action_steps=8" in base["diffusion"]
     assert bench.train_args("tdp_sigma0_0.2", tier, tmp_path, tmp_path)[-1] == "--policy.sigma0=0.2"
     assert not set(bench.TUNING) & set(bench.POLICIES)  # the default run trains only tdp and diffusion
+
+
+def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
+    bench = _load_example("benchmark_pusht")
+    budget = {"eval_seed": bench.EVAL_SEED, "eval_episodes": 2, "episode_length": 300}
+    main = {"budget": budget, **_paired_results([True, True], [False, False])}
+    main["policies"] = {"tdp_warm_start": main["policies"]["a"], "diffusion_n4": main["policies"]["b"]}
+    tuning = {"budget": budget, "policies": {"tdp_sigma0_0.2_warm_start": main["policies"]["diffusion_n4"]}}
+    (tmp_path / "main.json").write_text(json.dumps(main))
+    pool, pairs = bench.comparison_pool(tuning, tmp_path / "main.json")
+    assert set(pool["policies"]) == {"tdp_warm_start", "diffusion_n4", "tdp_sigma0_0.2_warm_start"}
+    assert pairs and all("tdp_sigma0_0.2_warm_start" in p[:2] for p in pairs)  # only pairs this run is part of
+    table = comparisons_table(pool, pairs)
+    assert "| tdp_sigma0_0.2_warm_start − tdp_warm_start | clean | -100 (" in table
+    (tmp_path / "other.json").write_text(json.dumps({**main, "budget": {**budget, "eval_seed": 7}}))
+    with pytest.raises(ValueError, match="eval_seed"):
+        bench.comparison_pool(tuning, tmp_path / "other.json")
 
 
 @pytest.mark.e2e
