@@ -244,10 +244,8 @@ def main() -> None:
                    "eval_seed": EVAL_SEED, "wall_min": (time.time() - started) / 60},
         "policies": policies,
     }
-    write_results(results, results_path)
     comparisons = comparisons_table(*comparison_pool(results, args.compare_with))
-    with results_path.with_suffix(".md").open("a") as md:
-        md.write("\n" + comparisons + "\n")
+    write_results(results, results_path, extra_markdown=comparisons)
     print("\n" + markdown_table(results) + "\n\n" + comparisons
           + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}")
 

@@ -96,19 +96,35 @@ def plot_latency(results_path: Path, out: Path, policies: list[str] | None = Non
     return out
 
 
+def _load_tdp(checkpoint: Path):
+    """A saved TDP policy in eval mode with its pre- and post-processors."""
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_tdp import TDPPolicy
+
+    policy = TDPPolicy.from_pretrained(checkpoint).eval()
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    return policy, pre, post
+
+
+def _tube_half_width(policy, half_range: np.ndarray) -> np.ndarray:
+    """σ(τ_j) = σ0·e^{−kτ_j} over one chunk's ticks, in action units: (n_action_steps, A)."""
+    import torch
+
+    from lerobot_tdp.tube import tube_width
+
+    taus = torch.arange(policy.config.n_action_steps, dtype=torch.float32) * policy.config.stream_dtau
+    return tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range
+
+
 def streamed_chunk(checkpoint: Path, dataset_root: Path, episode: int, chunk: int):
     """Replay a recorded episode's observations through TDP from its start to the end of chunk ``chunk``;
     return (ticks, streamed actions, demo actions, tube half-width in action units, action names) over that
     chunk."""
     import torch
     from lerobot.datasets import LeRobotDataset
-    from lerobot.policies.factory import make_pre_post_processors
 
-    from lerobot_tdp import TDPPolicy
-    from lerobot_tdp.tube import tube_width
-
-    policy = TDPPolicy.from_pretrained(checkpoint).eval()
-    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    policy, pre, post = _load_tdp(checkpoint)
     ds = LeRobotDataset("local/replay", root=dataset_root)
     ep = ds.meta.episodes[episode]
     start, stop = ep["dataset_from_index"], ep["dataset_to_index"]
@@ -130,8 +146,7 @@ def streamed_chunk(checkpoint: Path, dataset_root: Path, episode: int, chunk: in
             demo.append(frame["action"].numpy())
     stats = ds.meta.stats["action"]
     half_range = (np.asarray(stats["max"]) - np.asarray(stats["min"])) / 2  # min-max: 1 normalised unit
-    taus = torch.arange(n, dtype=torch.float32) * policy.config.stream_dtau
-    sigma = tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range  # (n, A)
+    sigma = _tube_half_width(policy, half_range)  # (n, A)
     names = ds.meta.features["action"].get("names") or [f"action[{d}]" for d in range(len(half_range))]
     return np.arange(first, last), np.stack(streamed), np.stack(demo), sigma, list(names)
 
@@ -158,20 +173,16 @@ def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, ou
 
 def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | None):
     """One closed-loop Push-T (state) episode of TDP from ``reset(seed)`` up to the end of chunk ``chunk``,
-    with one block kick ``kick_offset`` ticks into that chunk (none if None). Returns (ticks, streamed actions (n, 2),
-    nominal chunk (n, 2), tube half-width (n, 2), kick info or None), in action units (px)."""
+    with one block kick ``kick_offset`` ticks into that chunk (none if None). Returns (ticks, streamed
+    actions (n, 2), nominal chunk (n, 2), tube half-width (n, 2), kick info or None), in action units (px)."""
     import torch
-    from lerobot.policies.factory import make_pre_post_processors
 
-    from lerobot_tdp import TDPPolicy
     from lerobot_tdp.envs.disturbances import KickSchedule, PushTKickWrapper
     from lerobot_tdp.envs.pusht import make_pusht_env, observation_to_frame
-    from lerobot_tdp.tube import tube_width
 
-    policy = TDPPolicy.from_pretrained(checkpoint).eval()
+    policy, pre, post = _load_tdp(checkpoint)
     if policy.config.boundary_init != "noise" or policy.config.inference_mode != "tdp":
         raise ValueError("the rollout figure needs boundary_init='noise' and inference_mode='tdp'.")
-    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
     n = policy.config.n_action_steps
     first = chunk * n
     if kick_offset is not None and not 0 < kick_offset < n:
@@ -200,9 +211,7 @@ def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | No
         kick = info.get("kick", kick)
         if (terminated or truncated) and t < first + n - 1:
             raise ValueError(f"seed {seed}: the episode ended at tick {t}, before chunk {chunk} was over.")
-    half_range = _action_half_range(checkpoint)
-    taus = torch.arange(n, dtype=torch.float32) * policy.config.stream_dtau
-    sigma = tube_width(taus, policy.config.sigma0, policy.config.k).numpy()[:, None] * half_range  # (n, A)
+    sigma = _tube_half_width(policy, _action_half_range(checkpoint))  # (n, A)
     return np.arange(first, first + n), np.stack(streamed), nominal, sigma, kick
 
 

@@ -229,9 +229,11 @@ def markdown_table(results: dict) -> str:
     return "\n".join(lines)
 
 
-def write_results(results: dict, path: Path) -> None:
+def write_results(results: dict, path: Path, extra_markdown: str = "") -> None:
+    """``path`` (JSON) and its ``.md`` twin: the scores table, then ``extra_markdown`` (e.g. comparisons)."""
     validate_results(results)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(results, indent=1, allow_nan=True))
-    path.with_suffix(".md").write_text(markdown_table(results) + "\n")
+    extra = f"\n{extra_markdown}\n" if extra_markdown else ""
+    path.with_suffix(".md").write_text(markdown_table(results) + "\n" + extra)

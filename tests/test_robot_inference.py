@@ -77,7 +77,8 @@ def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
     assert again.shape == (2, 2)
 
 
-def test_policy_server_serves_tdp_chunks(checkpoint):
+def test_policy_server_serves_tdp_chunks(checkpoint, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # LeRobot's server logger writes ./logs/policy_server_<time>.log
     from lerobot.async_inference.configs import PolicyServerConfig
     from lerobot.async_inference.helpers import RemotePolicyConfig, TimedObservation
     from lerobot.async_inference.policy_server import PolicyServer
