@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
@@ -10,9 +11,20 @@ from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_STR
 
 INFERENCE_MODES = ("tdp", "stream_only", "open_loop_stream", "diffusion_only")
-BOUNDARY_INITS = ("noise", "warm_start")
+TACTILE_ENCODERS = ("mlp", "conv", "pca")
+BOUNDARY_INITS = ("noise", "warm_start", "one_step")
+NOISE_SCHEDULERS = ("DDIM", "DDPM")
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 TACTILE_KEY_PREFIX = f"{OBS_STR}.tactile"
+
+
+class TDPConfigError(Exception):
+    """An invalid ``TDPConfig`` field: the message names the field, the value and the allowed range.
+
+    Deliberately not a ``ValueError``: draccus (the parser of ``lerobot-train`` / ``lerobot-eval``) replaces a
+    ValueError or TypeError raised while building a config with "Couldn't instantiate class TDPConfig using the
+    given arguments.", which hides which field was wrong; other exceptions reach the terminal with their message.
+    """
 
 
 @PreTrainedConfig.register_subclass("tdp")
@@ -49,6 +61,17 @@ class TDPConfig(PreTrainedConfig):
             "ACTION": NormalizationMode.MIN_MAX,
         }
     )
+    # Every normalised element's spread (max - min, q99 - q01, or std) is raised to at least this fraction of its
+    # magnitude max(|low|, |high|); a spread of 0 becomes max(1, |value|). So an element that (barely) varied in
+    # the data cannot turn a small reading into a huge input; LeRobot's own normaliser divides a zero range by
+    # 1e-8. Tactile vectors are also pooled per channel first. See processor_tdp.tdp_normalization_stats.
+    normalization_range_floor: float = 0.05
+    # Dimensions mapped through sign(x) ln(1 + |x| / signed_log_scale) before normalisation (and back after the
+    # action is unnormalised), per feature key, e.g. '{"action": [3], "observation.state": [7]}' for a grip force
+    # whose errors matter relative to its size. Needs MIN_MAX or QUANTILES normalisation for those features.
+    signed_log_features: dict[str, list[int]] = field(default_factory=dict)
+    # Scale s of the signed log, in the feature's units: linear below about s, logarithmic above.
+    signed_log_scale: float = 1.0
 
     # --- Diffusion (DDPM training, DDIM initialisation) --------------------------------------------------
     # Number of DDPM noise levels K used in training.
@@ -63,9 +86,14 @@ class TDPConfig(PreTrainedConfig):
     # Clip the denoised action to ±clip_sample_range at every DDIM step (actions are normalised to [-1, 1]).
     clip_sample: bool = True
     clip_sample_range: float = 1.0
-    # DDIM steps at each chunk boundary. The tube corrects what a coarse initialisation leaves, so 2 suffice
+    # Denoising steps at each chunk boundary. The tube corrects what a coarse initialisation leaves, so 2 suffice
     # (the paper's setting).
     num_inference_steps: int = 2
+    # Sampler of the chunk-boundary denoise, as in LeRobot's DiffusionConfig: "DDIM" (the paper's) or "DDPM"
+    # (ancestral sampling at num_inference_steps steps, stochastic).
+    noise_scheduler_type: str = "DDIM"
+    # DDIM's η: 0 is deterministic DDIM, 1 adds DDPM-like fresh noise at every step.
+    ddim_eta: float = 0.0
 
     # --- Action tube / streaming ---------------------------------------------------------------------
     # Contraction gain k of v* = ξ' - k (a - ξ): errors shrink as e^{-kτ}. With one Euler step per tick the
@@ -86,12 +114,20 @@ class TDPConfig(PreTrainedConfig):
     # "open_loop_stream" (the field sees the chunk-start observation, as in Streaming Flow Policy),
     # "diffusion_only" (DDIM every tick, no streaming).
     inference_mode: str = "tdp"
-    # Chunk-boundary initialisation (in "tdp" mode, after the first tick). "noise": DDIM from N(0, I), as in
-    # the paper. "warm_start": noise the action being streamed up to diffusion step
-    # warm_start_strength · num_train_timesteps and denoise it from there (SDEdit-style), so a new chunk
-    # starts near where the last one ended instead of jumping to a fresh sample.
+    # Chunk-boundary initialisation. "noise": num_inference_steps of the sampler from N(0, I), as in the paper.
+    # "warm_start" (in "tdp" mode, after an episode's first tick): the action being streamed, noised to diffusion
+    # step ≈ warm_start_strength · num_train_timesteps and denoised in num_inference_steps steps spread evenly
+    # over [strength·T, 0] (SDEdit-style), so a new chunk starts near where the last one ended. "one_step": one
+    # call of the network's one-step mode from N(0, I), trained by distilling its own DDIM (needs
+    # one_step_loss_weight > 0 in training).
     boundary_init: str = "noise"
     warm_start_strength: float = 0.5
+    # One-step init, trained jointly: weight of L_one = ‖f_θ(z | o) − DDIM_teacher(z | o)‖², the teacher being the
+    # EMA model sampling deterministically in one_step_teacher_steps steps, from EMA update one_step_start_step on
+    # (0 weight: not trained; a checkpoint trained without it cannot use boundary_init="one_step").
+    one_step_loss_weight: float = 0.0
+    one_step_teacher_steps: int = 10
+    one_step_start_step: int = 1000
 
     # --- Network ---------------------------------------------------------------------------------------
     # Widths of the dual-time U-Net levels (the paper-sized default follows Diffusion Policy's Push-T U-Net).
@@ -124,9 +160,20 @@ class TDPConfig(PreTrainedConfig):
     # Observation keys that are tactile. None: every input key starting with "observation.tactile".
     # Vectors go through their own MLP, images (rank 3) through their own ResNet (no weight sharing).
     tactile_keys: list[str] | None = None
-    # Hidden and output sizes of the tactile-vector MLP.
+    # (pads, channels, rows, cols) of the flat tactile vectors. None: read from the dataset's feature names when
+    # they describe it (lerobot-tdp-collect writes them), else unknown (one statistic per taxel; "conv" needs it).
+    # With a layout, tactile vectors are normalised with statistics pooled per channel over pads and taxels.
+    tactile_layout: tuple[int, int, int, int] | None = None
+    # Encoder of tactile vectors: "mlp" (the paper's, on the flat vector), "conv" (a small CNN per pad over its
+    # taxel grid, no weight sharing; needs tactile_layout) or "pca" (a PCA basis fitted on the training data,
+    # stored in the checkpoint, then an MLP, as Reactive Diffusion Policy embeds tactile signals).
+    tactile_encoder: str = "mlp"
+    # Hidden and output sizes of the tactile encoders (per tactile key; "conv" gives each pad half the output).
     tactile_mlp_hidden_dim: int = 256
     tactile_feature_dim: int = 64
+    # Components kept by the "pca" encoder, and how many training frames (evenly spaced) fit it.
+    tactile_pca_components: int = 32
+    tactile_pca_fit_frames: int = 5000
     # Dataset observation keys the policy does not get (ablations, e.g. '["observation.tactile"]' to train
     # a tactile-blind policy on a visual-tactile dataset). They are removed from `input_features`.
     drop_input_features: list[str] = field(default_factory=list)
@@ -160,58 +207,83 @@ class TDPConfig(PreTrainedConfig):
         _check_int(self, "horizon", minimum=2)
         _check_int(self, "n_action_steps", minimum=1)
         if self.n_action_steps > self.horizon:
-            raise ValueError(
+            raise TDPConfigError(
                 f"`n_action_steps` must be in [1, horizon={self.horizon}] (a chunk cannot outrun the "
                 f"trajectory time it was trained on), got {self.n_action_steps}."
             )
         _check_int(self, "num_train_timesteps", minimum=1)
         _check_int(self, "num_inference_steps", minimum=1)
         if self.num_inference_steps > self.num_train_timesteps:
-            raise ValueError(
+            raise TDPConfigError(
                 f"`num_inference_steps` must be in [1, num_train_timesteps={self.num_train_timesteps}], "
                 f"got {self.num_inference_steps}."
             )
         if self.prediction_type not in ("epsilon", "sample"):
-            raise ValueError(f"`prediction_type` must be 'epsilon' or 'sample', got {self.prediction_type!r}.")
+            raise TDPConfigError(f"`prediction_type` must be 'epsilon' or 'sample', got {self.prediction_type!r}.")
         for name in ("k", "sigma0", "clip_sample_range", "tau_embed_scale"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)}.")
+                raise TDPConfigError(f"`{name}` must be > 0, got {getattr(self, name)}.")
         _check_int(self, "stream_substeps", minimum=1)
         max_gain = 2 * (self.horizon - 1) * self.stream_substeps
         if self.k >= max_gain:
-            raise ValueError(
+            raise TDPConfigError(
                 f"`k` must be < 2 (horizon - 1) stream_substeps = {max_gain}: larger gains make the Euler "
                 f"streaming step diverge. Got k={self.k}."
             )
         if self.stream_loss_weight < 0:
-            raise ValueError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
+            raise TDPConfigError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
         if self.boundary_init not in BOUNDARY_INITS:
-            raise ValueError(f"`boundary_init` must be one of {BOUNDARY_INITS}, got {self.boundary_init!r}.")
+            raise TDPConfigError(f"`boundary_init` must be one of {BOUNDARY_INITS}, got {self.boundary_init!r}.")
+        if self.noise_scheduler_type not in NOISE_SCHEDULERS:
+            raise TDPConfigError(
+                f"`noise_scheduler_type` must be one of {NOISE_SCHEDULERS}, got {self.noise_scheduler_type!r}."
+            )
+        if not 0.0 <= self.ddim_eta <= 1.0:
+            raise TDPConfigError(f"`ddim_eta` must be in [0, 1], got {self.ddim_eta}.")
+        if self.one_step_loss_weight < 0:
+            raise TDPConfigError(f"`one_step_loss_weight` must be >= 0, got {self.one_step_loss_weight}.")
+        _check_int(self, "one_step_teacher_steps", minimum=1)
+        _check_int(self, "one_step_start_step", minimum=0)
         if not 0.0 < self.warm_start_strength <= 1.0:
-            raise ValueError(f"`warm_start_strength` must be in (0, 1], got {self.warm_start_strength}.")
+            raise TDPConfigError(f"`warm_start_strength` must be in (0, 1], got {self.warm_start_strength}.")
         if self.compile_mode not in COMPILE_MODES:
-            raise ValueError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}.")
+            raise TDPConfigError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}.")
+        if self.tactile_encoder not in TACTILE_ENCODERS:
+            raise TDPConfigError(f"`tactile_encoder` must be one of {TACTILE_ENCODERS}, got {self.tactile_encoder!r}.")
+        if self.tactile_layout is not None and (
+            len(self.tactile_layout) != 4 or any(isinstance(d, bool) or not isinstance(d, int) or d < 1
+                                                 for d in self.tactile_layout)
+        ):
+            raise TDPConfigError(
+                f"`tactile_layout` must be None or four positive integers (pads, channels, rows, cols), "
+                f"got {self.tactile_layout}."
+            )
+        if not 0.0 <= self.normalization_range_floor < 1.0:
+            raise TDPConfigError(f"`normalization_range_floor` must be in [0, 1), got {self.normalization_range_floor}.")
+        if not self.signed_log_scale > 0:
+            raise TDPConfigError(f"`signed_log_scale` must be > 0, got {self.signed_log_scale}.")
         if self.inference_mode not in INFERENCE_MODES:
-            raise ValueError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
+            raise TDPConfigError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
         if len(self.down_dims) == 0 or any(d <= 0 or d % self.n_groups for d in self.down_dims):
-            raise ValueError(
+            raise TDPConfigError(
                 f"`down_dims` must be a non-empty list of positive widths divisible by n_groups={self.n_groups}, "
                 f"got {tuple(self.down_dims)}."
             )
         for name in ("diffusion_step_embed_dim", "tau_embed_dim", "spatial_softmax_num_keypoints",
-                     "tactile_mlp_hidden_dim", "tactile_feature_dim"):
+                     "tactile_mlp_hidden_dim", "tactile_feature_dim", "tactile_pca_components",
+                     "tactile_pca_fit_frames"):
             _check_int(self, name, minimum=1)
         if not self.vision_backbone.startswith("resnet"):
-            raise ValueError(f"`vision_backbone` must be a torchvision ResNet, got {self.vision_backbone!r}.")
+            raise TDPConfigError(f"`vision_backbone` must be a torchvision ResNet, got {self.vision_backbone!r}.")
         if self.use_group_norm and self.pretrained_backbone_weights:
-            raise ValueError(
+            raise TDPConfigError(
                 "`use_group_norm=True` would discard the BatchNorm statistics of `pretrained_backbone_weights`; "
                 "set one of them off."
             )
         if self.crop_shape is not None and (len(self.crop_shape) != 2 or min(self.crop_shape) <= 0):
-            raise ValueError(f"`crop_shape` must be None or two positive integers (H, W), got {self.crop_shape}.")
+            raise TDPConfigError(f"`crop_shape` must be None or two positive integers (H, W), got {self.crop_shape}.")
         if not 0 <= self.ema_max_decay < 1 or self.ema_power <= 0:
-            raise ValueError(
+            raise TDPConfigError(
                 f"`ema_max_decay` must be in [0, 1) and `ema_power` > 0, got {self.ema_max_decay}, {self.ema_power}."
             )
 
@@ -271,6 +343,30 @@ class TDPConfig(PreTrainedConfig):
                     raise ValueError(
                         f"`crop_shape` {tuple(self.crop_shape)} must fit inside camera '{key}' of shape {tuple(ft.shape)}."
                     )
+        for key, dims in self.signed_log_features.items():
+            features = {**self.input_features, **self.output_features}
+            if key not in features:
+                raise ValueError(f"`signed_log_features` names '{key}', which is not a feature: {sorted(features)}.")
+            size = features[key].shape[0] if len(features[key].shape) == 1 else 0
+            bad = [d for d in dims if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d < size]
+            if size == 0 or bad or not dims:
+                raise ValueError(
+                    f"`signed_log_features['{key}']` must list dimensions in [0, {size}) of a vector feature, got {dims}."
+                )
+        vector_tactile = {k: ft for k, ft in self.tactile_features.items() if len(ft.shape) == 1}
+        if vector_tactile and self.tactile_encoder == "conv" and self.tactile_layout is None:
+            raise ValueError(
+                "`tactile_encoder='conv'` needs `tactile_layout` (pads, channels, rows, cols) for "
+                f"{sorted(vector_tactile)}; set it or use 'mlp' / 'pca'."
+            )
+        if self.tactile_layout is not None:
+            size = math.prod(self.tactile_layout)
+            wrong = {k: ft.shape[0] for k, ft in vector_tactile.items() if ft.shape[0] != size}
+            if wrong:
+                raise ValueError(
+                    f"`tactile_layout` {tuple(self.tactile_layout)} has {size} values, but the tactile vectors "
+                    f"have {wrong}."
+                )
         if not (self.vector_features or self.camera_features or self.tactile_features):
             raise ValueError(f"No usable observation feature among {list(self.input_features)}.")
 
@@ -310,4 +406,4 @@ class TDPConfig(PreTrainedConfig):
 def _check_int(config: TDPConfig, name: str, minimum: int) -> None:
     value = getattr(config, name)
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}.")
+        raise TDPConfigError(f"`{name}` must be an integer >= {minimum}, got {value!r}.")

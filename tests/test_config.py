@@ -2,6 +2,7 @@ import pytest
 from lerobot.configs.types import FeatureType, PolicyFeature
 
 from lerobot_tdp import TDPConfig, TDPPolicy
+from lerobot_tdp.configuration_tdp import TDPConfigError
 
 from .conftest import STATE_FEATURES, TACTILE_FEATURES, small_config
 
@@ -35,11 +36,28 @@ def test_defaults_follow_the_paper():
         ({"boundary_init": "previous"}, "boundary_init"),
         ({"warm_start_strength": 0.0}, "warm_start_strength"),
         ({"compile_mode": "fastest"}, "compile_mode"),
+        ({"noise_scheduler_type": "DPM"}, "noise_scheduler_type"),
+        ({"ddim_eta": 1.5}, r"`ddim_eta` must be in \[0, 1\]"),
+        ({"one_step_loss_weight": -1.0}, "one_step_loss_weight"),
+        ({"one_step_teacher_steps": 0}, "one_step_teacher_steps"),
+        ({"tactile_encoder": "transformer"}, "tactile_encoder"),
+        ({"tactile_layout": (2, 3, 4)}, "tactile_layout"),
+        ({"tactile_layout": (2, 0, 4, 4)}, "tactile_layout"),
+        ({"tactile_pca_components": 0}, "tactile_pca_components"),
+        ({"normalization_range_floor": 1.0}, r"`normalization_range_floor` must be in \[0, 1\)"),
+        ({"signed_log_scale": 0.0}, "`signed_log_scale` must be > 0"),
+        ({"ema_max_decay": 1.0}, "ema_max_decay"),
+        ({"crop_shape": (84,)}, "crop_shape"),
     ],
 )
 def test_invalid_values_name_the_field(overrides, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(TDPConfigError, match=message):
         TDPConfig(device="cpu", **overrides)
+
+
+def test_config_errors_are_not_value_errors_so_draccus_shows_them():
+    """draccus turns a ValueError raised while building a config into "Couldn't instantiate class …"."""
+    assert not issubclass(TDPConfigError, (ValueError, TypeError))
 
 
 def test_no_observation_features_is_rejected():
