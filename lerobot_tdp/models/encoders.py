@@ -63,7 +63,7 @@ class ResNetImageEncoder(nn.Module):
 
 
 class TactileVectorEncoder(nn.Module):
-    """(B, D_tactile) dense tactile vector → (B, feature_dim)."""
+    """The paper's tactile encoder: (..., D_tactile) dense tactile vector → MLP → (..., feature_dim)."""
 
     def __init__(self, input_dim: int, hidden_dim: int, feature_dim: int):
         super().__init__()
@@ -74,6 +74,100 @@ class TactileVectorEncoder(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return self.net(x)
+
+
+class TactileGridEncoder(nn.Module):
+    """A small CNN per pad over its taxel grid, no weight sharing between pads.
+
+    (..., pads·channels·rows·cols) flat vector → per pad (channels, rows, cols) → 3 convolutions (the last two
+    strided) → global average and max pooling (a contact patch's mean slip and its peak) → linear →
+    (..., feature_dim), each pad contributing feature_dim // pads.
+    """
+
+    def __init__(self, layout: tuple[int, int, int, int], feature_dim: int, width: int = 32):
+        super().__init__()
+        self.layout = tuple(layout)
+        pads, channels = layout[0], layout[1]
+        per_pad = max(feature_dim // pads, 1)
+        self.feature_dim = per_pad * pads
+
+        def pad_net() -> nn.Sequential:
+            return nn.Sequential(
+                nn.Conv2d(channels, width // 2, 3, padding=1), nn.Mish(),
+                nn.Conv2d(width // 2, width, 3, stride=2, padding=1), nn.Mish(),
+                nn.Conv2d(width, width, 3, stride=2, padding=1), nn.Mish(),
+            )
+
+        self.pads = nn.ModuleList([pad_net() for _ in range(pads)])
+        self.heads = nn.ModuleList([nn.Sequential(nn.Linear(2 * width, per_pad), nn.Mish()) for _ in range(pads)])
+
+    def forward(self, x: Tensor) -> Tensor:
+        lead = x.shape[:-1]
+        grids = x.reshape(-1, *self.layout)  # (N, pads, C, H, W)
+        features = []
+        for i, (net, head) in enumerate(zip(self.pads, self.heads, strict=True)):
+            h = net(grids[:, i])  # (N, width, H/4, W/4)
+            pooled = torch.cat([h.mean(dim=(-2, -1)), h.amax(dim=(-2, -1))], dim=-1)  # (N, 2·width)
+            features.append(head(pooled))  # (N, per_pad)
+        return torch.cat(features, dim=-1).reshape(*lead, self.feature_dim)  # (..., feature_dim)
+
+
+class TactilePCAEncoder(nn.Module):
+    """A PCA embedding of the (normalised) tactile vector, as Reactive Diffusion Policy embeds its tactile
+    signals, followed by an MLP. The basis is fitted once on training data (``fit``) and stored with the
+    checkpoint as buffers; coefficients are divided by their training std so they are O(1).
+
+        z = ((x − μ) Wᵀ) / s,   W: (K, D) top principal directions,  s: (K,) their std
+    """
+
+    def __init__(self, input_dim: int, num_components: int, hidden_dim: int, feature_dim: int):
+        super().__init__()
+        self.feature_dim = feature_dim
+        self.register_buffer("mean", torch.zeros(input_dim))
+        self.register_buffer("components", torch.zeros(num_components, input_dim))
+        self.register_buffer("scale", torch.ones(num_components))
+        self.register_buffer("fitted", torch.zeros(()))  # 1.0 once fitted (float: the EMA averages buffers)
+        self.mlp = nn.Sequential(
+            nn.Linear(num_components, hidden_dim), nn.Mish(), nn.Linear(hidden_dim, feature_dim), nn.Mish()
+        )
+
+    @torch.no_grad()
+    def fit(self, samples: Tensor) -> Tensor:
+        """Fit the basis on (N, D) normalised samples; returns the explained-variance ratio of each component."""
+        num_components, input_dim = self.components.shape
+        if samples.ndim != 2 or samples.shape[1] != input_dim:
+            raise ValueError(f"PCA samples must be (N, {input_dim}), got {tuple(samples.shape)}.")
+        samples = samples.to(torch.float64)
+        mean = samples.mean(dim=0)  # (D,)
+        _, singular, vh = torch.linalg.svd(samples - mean, full_matrices=False)  # vh: (min(N, D), D)
+        k = min(num_components, vh.shape[0])
+        std = singular[:k] / max(samples.shape[0] - 1, 1) ** 0.5  # (k,)
+        self.mean.copy_(mean)
+        self.components.zero_()
+        self.components[:k] = vh[:k]
+        self.scale.fill_(1.0)
+        self.scale[:k] = std.clamp_min(1e-6)
+        self.fitted.fill_(1.0)
+        return (singular[:k] ** 2) / (singular**2).sum().clamp_min(1e-12)
+
+    def forward(self, x: Tensor) -> Tensor:
+        if self.training and not self.fitted:  # a loaded checkpoint holds the fitted basis
+            raise RuntimeError(
+                "The PCA tactile encoder has not been fitted: build the policy with dataset metadata (lerobot-train "
+                "does) or call TDPPolicy.fit_tactile_pca(...) before training."
+            )
+        z = (x - self.mean) @ self.components.T / self.scale  # (..., K)
+        return self.mlp(z)
+
+
+def tactile_vector_encoder(config: TDPConfig, input_dim: int) -> nn.Module:
+    """The encoder ``config.tactile_encoder`` names, for one flat tactile vector of ``input_dim`` values."""
+    if config.tactile_encoder == "conv":
+        return TactileGridEncoder(config.tactile_layout, config.tactile_feature_dim)
+    if config.tactile_encoder == "pca":
+        return TactilePCAEncoder(input_dim, config.tactile_pca_components, config.tactile_mlp_hidden_dim,
+                                 config.tactile_feature_dim)
+    return TactileVectorEncoder(input_dim, config.tactile_mlp_hidden_dim, config.tactile_feature_dim)
 
 
 def _module_key(feature_key: str) -> str:
@@ -104,18 +198,21 @@ class ObservationEncoder(nn.Module):
             | {_module_key(k): resnet(config.input_features[k].shape, None) for k in self.tactile_image_keys}
         )
         self.tactile_encoders = nn.ModuleDict(
-            {
-                _module_key(k): TactileVectorEncoder(
-                    config.input_features[k].shape[0], config.tactile_mlp_hidden_dim, config.tactile_feature_dim
-                )
-                for k in self.tactile_vector_keys
-            }
+            {_module_key(k): tactile_vector_encoder(config, config.input_features[k].shape[0])
+             for k in self.tactile_vector_keys}
         )
         per_step = sum(config.input_features[k].shape[0] for k in self.vector_keys)
         per_step += sum(enc.feature_dim for enc in self.image_encoders.values())
         per_step += sum(enc.feature_dim for enc in self.tactile_encoders.values())
-        self.feature_dim_per_step = per_step
         self.cond_dim = per_step * config.n_obs_steps
+
+    @property
+    def pca_keys(self) -> list[str]:
+        """Tactile keys whose encoder is a PCA embedding that must be fitted on training data."""
+        return [k for k in self.tactile_vector_keys if isinstance(self.tactile_encoder(k), TactilePCAEncoder)]
+
+    def tactile_encoder(self, key: str) -> nn.Module:
+        return self.tactile_encoders[_module_key(key)]
 
     @property
     def input_keys(self) -> list[str]:
