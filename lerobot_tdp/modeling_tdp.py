@@ -1,9 +1,11 @@
-"""Tube Diffusion Policy: a thin ``TDPPolicy`` (queues, per-tick schedule, EMA) over a core ``TDPModel``
-(``compute_loss``, ``denoise``, ``stream``)."""
+"""Tube Diffusion Policy: a thin ``TDPPolicy`` (queues, per-tick schedule, EMA, loading) over a core
+``TDPModel`` (``diffusion_loss`` / ``stream_loss``, ``generate`` at chunk boundaries, ``stream`` every tick)."""
 
 from __future__ import annotations
 
+import logging
 from collections import deque
+from copy import deepcopy
 
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -22,10 +24,10 @@ ACTION_IS_PAD = f"{ACTION}_is_pad"
 
 
 class TDPModel(nn.Module):
-    """Observation encoder + dual-time U-Net + the DDPM/DDIM schedules.
+    """Observation encoder + dual-time U-Net + the diffusers schedules.
 
-    Mode convention of the U-Net: denoising embeds diffusers' timestep t ∈ {0..K-1} as t + 1 with τ = 0;
-    streaming embeds 0 with τ ∈ [0, 1]. So 0 unambiguously means streaming.
+    The network's modes (streaming / denoising / one-step) are selected through its ``velocity``, ``denoise``
+    and ``one_step`` methods (``models/unet.py`` states the convention).
     """
 
     def __init__(self, config: TDPConfig):
@@ -36,6 +38,7 @@ class TDPModel(nn.Module):
         self.unet = DualTimeConditionalUnet(
             action_dim=self.action_dim,
             obs_cond_dim=self.encoder.cond_dim,
+            num_train_timesteps=config.num_train_timesteps,
             down_dims=tuple(config.down_dims),
             diffusion_step_embed_dim=config.diffusion_step_embed_dim,
             tau_embed_dim=config.tau_embed_dim,
@@ -52,80 +55,109 @@ class TDPModel(nn.Module):
             clip_sample_range=config.clip_sample_range,
             prediction_type=config.prediction_type,
         )
-        self.ddim_scheduler = DDIMScheduler.from_config(self.noise_scheduler.config)
+        # The boundary sampler (DDIM or ancestral DDPM) and the warm start's DDIM with trailing spacing, whose
+        # last steps span [strength·T, 0] evenly.
+        sampler_cls = DDIMScheduler if config.noise_scheduler_type == "DDIM" else DDPMScheduler
+        self.sampler = sampler_cls.from_config(self.noise_scheduler.config)
+        self.warm_start_sampler = DDIMScheduler.from_config(self.noise_scheduler.config, timestep_spacing="trailing")
 
     # ---- conditioning --------------------------------------------------------------------------------
     def encode(self, obs_history: dict[str, Tensor]) -> Tensor:
         """{key: (B, n_obs_steps, ...)} → FiLM conditioning (B, D). Compute once per tick and reuse."""
         return self.encoder(obs_history)
 
-    # ---- the two modes -------------------------------------------------------------------------------
-    def predict_noise(self, noisy_action: Tensor, timesteps: Tensor, cond: Tensor) -> Tensor:
-        zeros = torch.zeros_like(timesteps, dtype=noisy_action.dtype)
-        return self.unet(noisy_action, timesteps + 1, zeros, cond)  # (B, A)
-
-    def predict_velocity(self, action: Tensor, tau: Tensor, cond: Tensor) -> Tensor:
-        zeros = torch.zeros_like(tau)
-        return self.unet(action, zeros, tau, cond)  # (B, A)
-
-    # ---- inference -----------------------------------------------------------------------------------
-    def denoise(self, cond: Tensor, noise: Tensor | None = None, generator: torch.Generator | None = None,
-                init: Tensor | None = None, strength: float = 1.0) -> Tensor:
-        """DDIM with ``num_inference_steps`` steps → normalised action (B, A). From N(0, I) by default; with
-        ``init`` (B, A), from ``init`` noised to step ``strength · T`` (only the DDIM steps at or below it run)."""
-        if self.ddim_scheduler.num_inference_steps != self.config.num_inference_steps:
-            self.ddim_scheduler.set_timesteps(self.config.num_inference_steps)  # follows config edits
-        batch = cond.shape[0]
-        sample = noise if noise is not None else torch.randn(
-            (batch, self.action_dim), device=cond.device, dtype=cond.dtype, generator=generator
+    # ---- chunk-boundary initialisation -----------------------------------------------------------------
+    def generate(self, cond: Tensor, noise: Tensor | None = None, generator: torch.Generator | None = None,
+                 previous: Tensor | None = None) -> Tensor:
+        """The action (B, A) at a chunk boundary, normalised, by ``config.boundary_init``: "noise" samples
+        N(0, I) → ``num_inference_steps`` of the sampler; "warm_start" re-noises ``previous`` (the streamed
+        action) and denoises it; "one_step" maps N(0, I) in one call. Without ``previous`` (an episode's
+        first tick) "warm_start" falls back to "noise"."""
+        noise = noise if noise is not None else torch.randn(
+            (cond.shape[0], self.action_dim), device=cond.device, dtype=cond.dtype, generator=generator
         )  # (B, A)
-        timesteps = self.ddim_scheduler.timesteps
-        if init is not None:
-            below = timesteps[timesteps <= strength * self.config.num_train_timesteps]
-            timesteps = below if len(below) else timesteps[-1:]
-            start = torch.full((batch,), int(timesteps[0]), dtype=torch.long, device=cond.device)
-            sample = self.ddim_scheduler.add_noise(init, sample, start)  # (B, A)
+        init = self.config.boundary_init
+        if init == "one_step":
+            return self.unet.one_step(noise, cond)  # (B, A)
+        if init == "warm_start" and previous is not None:
+            return self.warm_start(previous, cond, noise, self.config.warm_start_strength, generator)
+        return self.sample(cond, noise, generator)
+
+    def sample(self, cond: Tensor, noise: Tensor, generator: torch.Generator | None = None,
+               num_steps: int | None = None) -> Tensor:
+        """``num_steps`` (default ``num_inference_steps``) steps of the boundary sampler from ``noise`` (B, A)."""
+        num_steps = num_steps or self.config.num_inference_steps
+        self.sampler.set_timesteps(num_steps)
+        return self._denoise_over(self.sampler, self.sampler.timesteps, noise, cond, generator)
+
+    def warm_start(self, previous: Tensor, cond: Tensor, noise: Tensor, strength: float,
+                   generator: torch.Generator | None = None) -> Tensor:
+        """SDEdit-style: ``previous`` (B, A) noised to diffusion step ≈ strength·T, then ``num_inference_steps``
+        DDIM steps spread evenly over [strength·T, 0] (trailing spacing of round(N / strength) steps, the last N
+        of them). strength → 0 returns ``previous``; 1 re-noises it completely."""
+        steps = self.config.num_inference_steps
+        timesteps = warm_start_timesteps(self.warm_start_sampler, steps, strength)
+        start = timesteps[:1].to(cond.device).expand(previous.shape[0])
+        noisy = self.warm_start_sampler.add_noise(previous, noise, start)  # (B, A)
+        return self._denoise_over(self.warm_start_sampler, timesteps, noisy, cond, generator)
+
+    def _denoise_over(self, scheduler, timesteps: Tensor, sample: Tensor, cond: Tensor,
+                      generator: torch.Generator | None) -> Tensor:
+        kwargs = {"eta": self.config.ddim_eta} if isinstance(scheduler, DDIMScheduler) else {}
         for t in timesteps:
-            timesteps_b = torch.full((batch,), int(t), dtype=torch.long, device=cond.device)
-            model_output = self.predict_noise(sample, timesteps_b, cond)  # (B, A)
-            sample = self.ddim_scheduler.step(model_output, t, sample, generator=generator).prev_sample
+            t_batch = torch.full((sample.shape[0],), int(t), dtype=torch.long, device=cond.device)
+            output = self.unet.denoise(sample, t_batch, cond)  # (B, A)
+            sample = scheduler.step(output, int(t), sample, generator=generator, **kwargs).prev_sample
         return sample
 
+    # ---- streaming -----------------------------------------------------------------------------------
     def stream(self, action: Tensor, tau: float, cond: Tensor) -> Tensor:
-        """Advance ``action`` (B, A) by one control tick, τ → τ + Δτ, in ``stream_substeps`` Euler steps."""
+        """Advance ``action`` (B, A) by one control tick, τ → τ + Δτ, in ``stream_substeps`` Euler steps:
+
+            a ← a + (Δτ / S) · v_θ(a, τ + i Δτ / S | o),   i = 0 … S−1
+        """
         substeps = self.config.stream_substeps
         dtau = self.config.stream_dtau / substeps
         for i in range(substeps):
             tau_i = torch.full((action.shape[0],), tau + i * dtau, device=action.device, dtype=action.dtype)
-            action = tube.euler_stream(action, self.predict_velocity(action, tau_i, cond), dtau)  # (B, A)
+            action = tube.euler_stream(action, self.unet.velocity(action, tau_i, cond), dtau)  # (B, A)
         return action
 
     # ---- training ------------------------------------------------------------------------------------
-    def compute_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        """L = L_diff + λ L_stream on one batch.
-
-        ``batch[ACTION]`` is (B, 2, A) = [a[now-1], a[now]] (``action_delta_indices`` = [-1, 0]), the
-        observations are the history ending at "now".
-        - L_diff: DDPM noising of x0 = a[now], the action at the end of the observation history.
-        - L_stream: "now" is tick j ∈ {1..H_e-1} of a chunk, so the streaming step into it runs over the
-          segment τ ∈ [τ_{j-1}, τ_j] of ξ between a[now-1] and a[now]; draw τ there (the knot itself with
-          one sub-step per tick, uniformly inside the tick otherwise), a from the tube, match v*.
-        """
-        cfg = self.config
-        actions = batch[ACTION]  # (B, 2, A)
-        batch_size = actions.shape[0]
+    def compute_loss(self, batch: dict[str, Tensor], teacher: TDPModel | None = None) -> tuple[Tensor, dict]:
+        """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given). ``batch[ACTION]`` is
+        (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]); the observations are the history
+        ending at "now"."""
         cond = self.encode(batch)  # (B, D)
-        device, dtype = actions.device, actions.dtype
+        loss_diffusion = self.diffusion_loss(batch[ACTION][:, 1], cond)
+        loss_stream = self.stream_loss(batch[ACTION], cond, batch.get(ACTION_IS_PAD))
+        loss = loss_diffusion + self.config.stream_loss_weight * loss_stream
+        info = {"loss_diffusion": loss_diffusion.item(), "loss_stream": loss_stream.item()}
+        if self.config.one_step_loss_weight > 0 and teacher is not None:
+            loss_one_step = self.one_step_loss(cond, teacher, batch)
+            loss = loss + self.config.one_step_loss_weight * loss_one_step
+            info["loss_one_step"] = loss_one_step.item()
+        return loss, info
 
-        x0 = actions[:, 1]  # (B, A)
+    def diffusion_loss(self, x0: Tensor, cond: Tensor) -> Tensor:
+        """DDPM on the action at the end of the observation history, x0 = a[now] (B, A):
+        x_t = √ᾱ_t x0 + √(1−ᾱ_t) ε,  L_diff = ‖ε − ε_θ(x_t, t | o)‖² (or ‖x0 − x̂0‖² for sample prediction)."""
         eps = torch.randn_like(x0)  # (B, A)
-        timesteps = torch.randint(0, cfg.num_train_timesteps, (batch_size,), device=device)
+        timesteps = torch.randint(0, self.config.num_train_timesteps, (x0.shape[0],), device=x0.device)
         noisy = self.noise_scheduler.add_noise(x0, eps, timesteps)  # (B, A)
-        pred = self.predict_noise(noisy, timesteps, cond)  # (B, A)
-        loss_diffusion = F.mse_loss(pred, eps if cfg.prediction_type == "epsilon" else x0)
+        target = eps if self.config.prediction_type == "epsilon" else x0
+        return F.mse_loss(self.unet.denoise(noisy, timesteps, cond), target)
 
-        tick = torch.randint(1, max(cfg.n_action_steps, 2), (batch_size,), device=device)  # j ∈ {1..H_e-1}
-        tau_start = (tick - 1).to(dtype) * cfg.stream_dtau  # (B,) τ_{j-1}
+    def stream_loss(self, actions: Tensor, cond: Tensor, action_is_pad: Tensor | None = None) -> Tensor:
+        """"now" is tick j ∈ {1 … H_e} of a chunk, so the streaming step into it runs over τ ∈ [τ_{j−1}, τ_j] of
+        the segment of ξ from a[now−1] to a[now] (``actions`` (B, 2, A)). Draw τ there (τ_{j−1} itself with one
+        sub-step per tick, uniform inside the tick otherwise), a ~ N(ξ(τ), σ(τ)²), and match
+        v*(a, τ) = ξ'(τ) − k (a − ξ(τ)). j reaches H_e (one tick past a chunk's last streamed tick) because
+        ``stream_only`` streams that tick too. Pairs with a padded action are masked out."""
+        cfg = self.config
+        batch_size, device, dtype = actions.shape[0], actions.device, actions.dtype
+        tick = torch.randint(1, cfg.n_action_steps + 1, (batch_size,), device=device)  # j ∈ {1 … H_e}
+        tau_start = (tick - 1).to(dtype) * cfg.stream_dtau  # (B,) τ_{j−1}
         knot_times = torch.stack([tau_start, tau_start + cfg.stream_dtau], dim=1)  # (B, 2)
         tau = tau_start
         if cfg.stream_substeps > 1:
@@ -133,16 +165,40 @@ class TDPModel(nn.Module):
         xi, xi_dot = tube.nominal_trajectory(actions, knot_times, tau)  # (B, A), (B, A)
         a = tube.sample_tube(xi, tau, cfg.sigma0, cfg.k)  # (B, A)
         v_target = tube.target_velocity(a, xi, xi_dot, cfg.k)  # (B, A)
-        v_pred = self.predict_velocity(a, tau, cond)  # (B, A)
-        per_sample = F.mse_loss(v_pred, v_target, reduction="none").mean(dim=-1)  # (B,)
-        if ACTION_IS_PAD in batch:
-            valid = ~batch[ACTION_IS_PAD].any(dim=1)  # (B,) both knots inside the episode
-            loss_stream = (per_sample * valid).sum() / valid.sum().clamp_min(1)
-        else:
-            loss_stream = per_sample.mean()
+        per_sample = F.mse_loss(self.unet.velocity(a, tau, cond), v_target, reduction="none").mean(dim=-1)  # (B,)
+        if action_is_pad is None:
+            return per_sample.mean()
+        valid = ~action_is_pad.any(dim=1)  # (B,) both knots inside the episode
+        return (per_sample * valid).sum() / valid.sum().clamp_min(1)
 
-        loss = loss_diffusion + cfg.stream_loss_weight * loss_stream
-        return loss, {"loss_diffusion": loss_diffusion.item(), "loss_stream": loss_stream.item()}
+    def one_step_loss(self, cond: Tensor, teacher: TDPModel, batch: dict[str, Tensor]) -> Tensor:
+        """Distil the teacher's deterministic sampler into one call (Luhman & Luhman's one-step distillation):
+        for noise z, the teacher's ``one_step_teacher_steps``-step DDIM sample x̂0(z | o) is a function of z, so
+        regressing it keeps the mode z leads to instead of averaging modes. L_one = ‖f_θ(z | o) − x̂0(z | o)‖²."""
+        noise = torch.randn((cond.shape[0], self.action_dim), device=cond.device, dtype=cond.dtype)  # (B, A)
+        with torch.no_grad():
+            teacher_cond = teacher.encode(batch)
+            target = teacher.teacher_sample(teacher_cond, noise)  # (B, A)
+        return F.mse_loss(self.unet.one_step(noise, cond), target)
+
+    def teacher_sample(self, cond: Tensor, noise: Tensor) -> Tensor:
+        """Deterministic DDIM (η = 0) over ``one_step_teacher_steps`` steps, the one-step student's target."""
+        teacher = DDIMScheduler.from_config(self.noise_scheduler.config)
+        teacher.set_timesteps(self.config.one_step_teacher_steps)
+        sample = noise
+        for t in teacher.timesteps:
+            t_batch = torch.full((noise.shape[0],), int(t), dtype=torch.long, device=cond.device)
+            sample = teacher.step(self.unet.denoise(sample, t_batch, cond), int(t), sample, eta=0.0).prev_sample
+        return sample
+
+
+def warm_start_timesteps(scheduler: DDIMScheduler, num_steps: int, strength: float) -> Tensor:
+    """The last ``num_steps`` timesteps of a trailing-spaced DDIM schedule of round(num_steps / strength) steps:
+    they start at ≈ strength·T and are spaced T / round(num_steps / strength) apart down to the last one."""
+    T = scheduler.config.num_train_timesteps
+    total = min(max(num_steps, round(num_steps / strength)), T)
+    scheduler.set_timesteps(total)
+    return scheduler.timesteps[-num_steps:]
 
 
 def _ema_warmup_avg_fn(power: float, max_decay: float):
@@ -158,9 +214,10 @@ def _ema_warmup_avg_fn(power: float, max_decay: float):
 class TDPPolicy(PreTrainedPolicy):
     """Tube Diffusion Policy. One ``select_action`` call per control tick, batched over environments.
 
-    Per tick: the observation is checked, pushed to the history queues and encoded once. At a chunk
-    boundary (every ``n_action_steps`` ticks) the action is a fresh DDIM sample; at the other ticks the
-    previous action is streamed one tick along the learned field, conditioned on the current observation.
+    Per tick: the observation is checked, its features are pushed to the history and encoded once. At a chunk
+    boundary (every ``n_action_steps`` ticks) the action is a fresh sample (``boundary_init``); at the other
+    ticks the previous action is streamed one tick along the learned field, conditioned on the current
+    observation.
     """
 
     config_class = TDPConfig
@@ -169,9 +226,13 @@ class TDPPolicy(PreTrainedPolicy):
     def __init__(self, config: TDPConfig, dataset_meta=None, **kwargs):
         super().__init__(config)
         config.apply_drop_input_features(set(dataset_meta.features) if dataset_meta is not None else None)
+        if dataset_meta is not None:
+            _take_tactile_layout_from_dataset(config, dataset_meta.features)
         config.validate_features()
         self.config = config
         self.model = TDPModel(config)
+        if dataset_meta is not None and self.model.encoder.pca_keys:
+            self.fit_tactile_pca(dataset_meta)
         self.ema = (
             AveragedModel(self.model, multi_avg_fn=_ema_warmup_avg_fn(config.ema_power, config.ema_max_decay),
                           use_buffers=True)
@@ -184,6 +245,23 @@ class TDPPolicy(PreTrainedPolicy):
         if config.compile_model:
             self._compile_acting_unet()
         self.reset()
+
+    @torch.no_grad()
+    def fit_tactile_pca(self, dataset_meta) -> dict[str, float]:
+        """Fit the "pca" tactile encoders on the training data, as the policy will receive it (the TDP
+        pre-processor's normalisation): up to ``tactile_pca_fit_frames`` evenly spaced frames of the dataset at
+        ``dataset_meta.root``. Returns, per key, the variance fraction the kept components explain."""
+        from .dataset_tools import feature_frames
+        from .processor_tdp import make_tdp_pre_post_processors
+
+        preprocessor, _ = make_tdp_pre_post_processors(self.config, dataset_meta.stats)
+        explained = {}
+        for key in self.model.encoder.pca_keys:
+            frames = torch.from_numpy(feature_frames(dataset_meta.root, key, self.config.tactile_pca_fit_frames))
+            normalised = preprocessor({key: frames})[key].cpu()  # (N, D)
+            ratios = self.model.encoder.tactile_encoder(key).fit(normalised)
+            explained[key] = float(ratios.sum())
+        return explained
 
     # ---- LeRobot hooks -------------------------------------------------------------------------------
     def get_optim_params(self):
@@ -202,6 +280,7 @@ class TDPPolicy(PreTrainedPolicy):
         self._action: Tensor | None = None  # normalised action being streamed, (B, A)
         self._tau = 0.0
         self._chunk_cond: Tensor | None = None
+        self._checked_shapes: tuple | None = None  # observation shapes checked at this episode's first tick
 
     def generate_model_card(self, dataset_repo_id, model_type, license, tags, cfg=None, dataset_meta=None):
         """The TDP model card pushed by ``push_model_to_hub`` (see ``lerobot_tdp.hub``)."""
@@ -221,9 +300,56 @@ class TDPPolicy(PreTrainedPolicy):
         unet.forward = torch.compile(unet.forward, mode=self.config.compile_mode, dynamic=False)
         unet._tdp_compiled = True
 
+    # ---- checkpoints ---------------------------------------------------------------------------------
+    @classmethod
+    def _load_as_safetensor(cls, model: TDPPolicy, model_file: str, map_location: str, strict: bool) -> TDPPolicy:
+        """Load strictly: a missing or unexpected key is an error naming the keys (LeRobot's loader would
+        only log them, and TDP would then act with untrained EMA weights). A file of acting weights only (a
+        Hub push, see ``push_model_to_hub``) loads into a policy with ``use_ema=False``."""
+        from safetensors.torch import load_file
+
+        state = load_file(model_file, device="cpu")
+        expected = set(model.state_dict())
+        missing, unexpected = sorted(expected - set(state)), sorted(set(state) - expected)
+        if missing or unexpected:
+            hint = ""
+            if any(k.startswith("ema.") for k in missing) and not any(k.startswith("ema.") for k in state):
+                hint = (" The file holds no EMA weights (a Hub push holds the acting weights only, with use_ema=false "
+                        "in its config.json): load it with use_ema=false, or use a training checkpoint.")
+            raise ValueError(
+                f"{model_file} does not match this TDP policy: {len(missing)} missing key(s) {missing[:6]}"
+                f"{'…' if len(missing) > 6 else ''}, {len(unexpected)} unexpected key(s) {unexpected[:6]}"
+                f"{'…' if len(unexpected) > 6 else ''}.{hint}"
+            )
+        model.load_state_dict(state, strict=True)
+        return model
+
+    def acting_state_dict(self, state_dict: dict[str, Tensor] | None = None) -> dict[str, Tensor]:
+        """The weights that act, under the keys of a ``use_ema=False`` policy: the EMA copy when kept."""
+        state_dict = state_dict if state_dict is not None else self.state_dict()
+        if self.ema is None:
+            return dict(state_dict)
+        prefix = "ema.module."
+        return {"model." + k[len(prefix):]: v for k, v in state_dict.items() if k.startswith(prefix)}
+
+    def push_model_to_hub(self, cfg, peft_model=None, state_dict=None, dataset_meta=None):
+        """Push what acts: the EMA weights stored as the model's own (half the size of a training checkpoint,
+        which keeps both to resume from), with ``use_ema=false`` in the pushed config. Loading the repo id
+        gives the same actions as the training checkpoint."""
+        if peft_model is not None or self.ema is None:
+            return super().push_model_to_hub(cfg, peft_model=peft_model, state_dict=state_dict, dataset_meta=dataset_meta)
+        acting = deepcopy(self.config)
+        acting.use_ema = False
+        original = self.config
+        self.config = acting
+        try:
+            return super().push_model_to_hub(cfg, state_dict=self.acting_state_dict(state_dict), dataset_meta=dataset_meta)
+        finally:
+            self.config = original
+
     # ---- training ------------------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        self._check_observations(batch, history=True)
+        self._check_shapes(batch, history=True)
         if ACTION not in batch:
             raise ValueError(f"Training batch has no '{ACTION}' key; keys seen: {sorted(batch)}.")
         expected = (len(self.config.action_delta_indices), self.model.action_dim)
@@ -232,28 +358,32 @@ class TDPPolicy(PreTrainedPolicy):
                 f"'{ACTION}' has shape {tuple(batch[ACTION].shape)}, expected (B, {expected[0]}, {expected[1]}) "
                 f"(action_delta_indices={self.config.action_delta_indices})."
             )
-        _check_finite(ACTION, batch[ACTION])
-        return self.model.compute_loss(batch)
+        self._check_finite(batch, [*self.model.encoder.input_keys, ACTION])
+        return self.model.compute_loss(batch, teacher=self._one_step_teacher())
+
+    def _one_step_teacher(self) -> TDPModel | None:
+        """The EMA model once it has averaged ``one_step_start_step`` updates (the distillation's teacher)."""
+        if self.config.one_step_loss_weight <= 0 or self.ema is None:
+            return None
+        return self.ema.module if int(self.ema.n_averaged) >= self.config.one_step_start_step else None
 
     # ---- inference -----------------------------------------------------------------------------------
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
         """One control tick → normalised action (B, A) (the post-processor unnormalises it)."""
-        batch_size = self._check_observations(batch, history=False)
+        batch_size = self._check_tick(batch)
         if self._action is not None and self._action.shape[0] != batch_size:
             raise ValueError(
                 f"Batch size changed from {self._action.shape[0]} to {batch_size} within an episode; "
                 "call reset() first."
             )
         model = self.inference_model
-        cond = self._push_features(model, batch)  # (B, D), shared by DDIM and streaming
+        cond = self._push_features(model, batch)  # (B, D), shared by the boundary init and streaming
         mode = self.config.inference_mode
         boundary = self._tick % self.config.n_action_steps == 0
         if mode == "diffusion_only" or self._action is None or (boundary and mode != "stream_only"):
-            warm = self.config.boundary_init == "warm_start" and mode == "tdp" and self._action is not None
-            self._action = model.denoise(  # (B, A)
-                cond, noise=noise, init=self._action if warm else None, strength=self.config.warm_start_strength
-            )
+            previous = self._action if mode == "tdp" else None
+            self._action = model.generate(cond, noise=noise, previous=previous)  # (B, A)
             self._tau = 0.0
             self._chunk_cond = cond
         else:
@@ -268,16 +398,16 @@ class TDPPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        """``n_action_steps`` normalised actions (B, H_e, A) from the current observation: the DDIM sample,
-        then the field integrated one tick at a time with that same observation (for chunk consumers such
-        as LeRobot's async inference). Uses the queued history when ``select_action`` filled it, else the
-        batch itself (single step or (B, n_obs_steps, ...))."""
+        """``n_action_steps`` normalised actions (B, H_e, A) from the current observation: the boundary sample,
+        then the field integrated one tick at a time with that same observation (for chunk consumers such as
+        LeRobot's async inference). Uses the history ``select_action`` filled, else the batch itself (one step,
+        repeated ``n_obs_steps`` times, as LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
         model = self.inference_model
         if self._features:
             cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
         else:
             cond = model.encode(self._history_from_batch(batch))  # (B, D)
-        action = model.denoise(cond, noise=noise)  # (B, A)
+        action = model.generate(cond, noise=noise)  # (B, A)
         chunk = [action]
         for j in range(self.config.n_action_steps - 1):
             action = model.stream(action, j * self.config.stream_dtau, cond)
@@ -298,14 +428,28 @@ class TDPPolicy(PreTrainedPolicy):
     def _history_from_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         history = {}
         for key in self.model.encoder.input_keys:
+            if key not in batch:
+                self._check_shapes(batch, history=False)  # names the missing key
             x = batch[key]
             single = x.ndim == len(self.config.input_features[key].shape) + 1
             history[key] = x.unsqueeze(1).expand(-1, self.config.n_obs_steps, *x.shape[1:]) if single else x
-        self._check_observations(history, history=True)
+        self._check_shapes(history, history=True)
+        self._check_finite(history, self.model.encoder.input_keys)
         return history
 
-    def _check_observations(self, batch: dict[str, Tensor], history: bool) -> int:
-        """Every input key present, shaped (B, [n_obs_steps,] *feature_shape) and finite. Returns B."""
+    def _check_tick(self, batch: dict[str, Tensor]) -> int:
+        """Per tick: shapes checked in full at the episode's first tick (and whenever they change), then one
+        fused finiteness check over every input (a single host sync). Returns the batch size."""
+        keys = self.model.encoder.input_keys
+        shapes = tuple(tuple(batch[k].shape) if isinstance(batch.get(k), Tensor) else None for k in keys)
+        if shapes != self._checked_shapes:
+            self._check_shapes(batch, history=False)
+            self._checked_shapes = shapes
+        self._check_finite(batch, keys)
+        return shapes[0][0]
+
+    def _check_shapes(self, batch: dict[str, Tensor], history: bool) -> int:
+        """Every input key present and shaped (B, [n_obs_steps,] *feature_shape). Returns B."""
         batch_sizes = set()
         for key in self.model.encoder.input_keys:
             feature_shape = tuple(self.config.input_features[key].shape)
@@ -322,13 +466,32 @@ class TDPPolicy(PreTrainedPolicy):
             if not ok:
                 raise ValueError(f"Observation '{key}' has shape {tuple(x.shape)}, expected {expected}.")
             batch_sizes.add(x.shape[0])
-            _check_finite(key, x)
         if len(batch_sizes) > 1:
             raise ValueError(f"Observations disagree on the batch size: {sorted(batch_sizes)}.")
         return batch_sizes.pop()
 
+    @staticmethod
+    def _check_finite(batch: dict[str, Tensor], keys: list[str]) -> None:
+        """One fused check (one host sync); only on failure is the offending key looked for."""
+        floats = [batch[k] for k in keys if batch[k].is_floating_point()]
+        if not floats or bool(torch.stack([torch.isfinite(x).all() for x in floats]).all()):
+            return
+        for key in keys:
+            x = batch[key]
+            if x.is_floating_point() and not torch.isfinite(x).all():
+                bad = int((~torch.isfinite(x)).sum())
+                raise ValueError(f"'{key}' contains {bad} non-finite value(s) (NaN or inf) out of {x.numel()}.")
 
-def _check_finite(key: str, x: Tensor) -> None:
-    if x.is_floating_point() and not torch.isfinite(x).all():
-        bad = int((~torch.isfinite(x)).sum())
-        raise ValueError(f"'{key}' contains {bad} non-finite value(s) (NaN or inf) out of {x.numel()}.")
+
+def _take_tactile_layout_from_dataset(config: TDPConfig, dataset_features: dict) -> None:
+    """Set ``config.tactile_layout`` from the dataset's features when the config leaves it open and every
+    tactile vector declares the same layout (see ``dataset_tools.tactile_feature``)."""
+    if config.tactile_layout is not None:
+        return
+    from .dataset_tools import layout_from_feature
+
+    layouts = {layout_from_feature(dataset_features[k]) for k, ft in config.tactile_features.items()
+               if len(ft.shape) == 1 and k in dataset_features}
+    if len(layouts) == 1 and None not in layouts:
+        config.tactile_layout = layouts.pop()
+        logging.getLogger(__name__).info("tactile_layout %s taken from the dataset's features.", config.tactile_layout)

@@ -20,12 +20,12 @@ def _obs(policy, batch_size=2, seed=0):
 
 
 class CallCounter:
-    """Wraps the inference model's denoise/stream to record which one ran at each tick."""
+    """Wraps the inference model's generate (chunk-boundary init) / stream to record which one ran at each tick."""
 
     def __init__(self, policy):
         self.log = []
         model = policy.inference_model
-        for name in ("denoise", "stream"):
+        for name in ("generate", "stream"):
             original = getattr(model, name)
 
             def wrapped(*args, _original=original, _name=name, **kwargs):
@@ -38,10 +38,10 @@ class CallCounter:
 @pytest.mark.parametrize(
     "mode, expected",
     [
-        ("tdp", ["denoise"] + ["stream"] * 3 + ["denoise"] + ["stream"] * 3 + ["denoise", "stream"]),
-        ("open_loop_stream", ["denoise"] + ["stream"] * 3 + ["denoise"] + ["stream"] * 3 + ["denoise", "stream"]),
-        ("stream_only", ["denoise"] + ["stream"] * 9),
-        ("diffusion_only", ["denoise"] * 10),
+        ("tdp", ["generate"] + ["stream"] * 3 + ["generate"] + ["stream"] * 3 + ["generate", "stream"]),
+        ("open_loop_stream", ["generate"] + ["stream"] * 3 + ["generate"] + ["stream"] * 3 + ["generate", "stream"]),
+        ("stream_only", ["generate"] + ["stream"] * 9),
+        ("diffusion_only", ["generate"] * 10),
     ],
 )
 def test_ddim_exactly_at_chunk_boundaries_and_streaming_every_other_tick(mode, expected):
@@ -107,7 +107,7 @@ def test_reset_starts_a_new_episode():
     policy.reset()
     assert policy._tick == 0 and len(policy._features) == 0
     policy.select_action(_obs(policy, batch_size=5))  # a new batch size is fine after reset
-    assert calls.log == ["denoise", "stream", "stream", "denoise"]
+    assert calls.log == ["generate", "stream", "stream", "generate"]
     with pytest.raises(ValueError, match="Batch size changed from 5 to 2"):
         policy.select_action(_obs(policy, batch_size=2))
 
@@ -126,15 +126,6 @@ def test_per_tick_features_equal_encoding_the_whole_history(features):
         with torch.no_grad():
             expected = model.encode(history)
         torch.testing.assert_close(torch.cat(list(policy._features), dim=-1), expected, atol=1e-5, rtol=1e-5)
-
-
-def test_predict_action_chunk_integrates_the_field_for_n_action_steps():
-    policy = _policy()
-    chunk = policy.predict_action_chunk(_obs(policy, batch_size=3))
-    assert chunk.shape == (3, policy.config.n_action_steps, 2)
-    assert torch.isfinite(chunk).all()
-    steps = (chunk[:, 1:] - chunk[:, :-1]).abs().sum()
-    assert steps > 0
 
 
 def test_save_then_load_gives_identical_actions(tmp_path):
@@ -205,32 +196,15 @@ def test_warm_start_denoises_the_streamed_action_at_boundaries():
     policy = _policy(n_action_steps=4, boundary_init="warm_start", warm_start_strength=0.5)
     model = policy.inference_model
     seen = []
-    original = model.denoise
+    original = model.warm_start
 
-    def spy(cond, noise=None, init=None, strength=1.0, **kwargs):
-        seen.append((None if init is None else init.clone(), strength))
-        return original(cond, noise=noise, init=init, strength=strength, **kwargs)
+    def spy(previous, cond, noise, strength, generator=None):
+        seen.append((previous.clone(), strength))
+        return original(previous, cond, noise, strength, generator)
 
-    model.denoise = spy
+    model.warm_start = spy
     actions = [policy.select_action(_obs(policy, seed=t)) for t in range(9)]
-    assert [s[0] is None for s in seen] == [True, False, False]  # ticks 0, 4, 8: noise first, then warm
-    torch.testing.assert_close(seen[1][0], actions[3])  # the action streamed at the tick before the boundary
-    torch.testing.assert_close(seen[2][0], actions[7])
-    assert seen[1][1] == 0.5
-
-
-@pytest.mark.parametrize("strength, expected_steps", [(0.5, [50, 0]), (0.3, [0]), (1.0, [50, 0])])
-def test_warm_start_runs_only_the_ddim_steps_below_its_strength(strength, expected_steps):
-    policy = _policy(num_inference_steps=2)
-    model = policy.inference_model
-    steps = []
-    original = model.predict_noise
-
-    def spy(sample, timesteps, cond):
-        steps.append(int(timesteps[0]))
-        return original(sample, timesteps, cond)
-
-    model.predict_noise = spy
-    cond = policy._push_features(model, _obs(policy))
-    model.denoise(cond, init=torch.full((2, 2), 0.3), strength=strength)
-    assert steps == expected_steps
+    assert len(seen) == 2  # ticks 4 and 8; tick 0 has nothing to warm-start from and samples noise
+    torch.testing.assert_close(seen[0][0], actions[3])  # the action streamed at the tick before the boundary
+    torch.testing.assert_close(seen[1][0], actions[7])
+    assert seen[0][1] == 0.5

@@ -1,13 +1,19 @@
-"""Dual-time conditional U-Net over a single action.
+"""Dual-time conditional network over a single action: a FiLM residual MLP with U-Net skips.
 
-The network ε_θ / v_θ(a, k, τ | o) takes one action ``a`` (B, A), a diffusion step ``k`` and a trajectory
-time ``τ``, each with its own sinusoidal embedding, and FiLM-conditions every residual block on
-[emb(k), emb(τ), obs features]. The time values select the mode (the caller's convention, see
-``modeling_tdp.TDPModel``): denoising with k ∈ {1..K}, τ = 0; streaming with k = 0, τ ∈ [0, 1].
+The network ε_θ / v_θ(a, s, τ | o) takes one action ``a`` (B, A), a step input ``s`` and a trajectory time
+``τ``, each with its own sinusoidal embedding, and FiLM-conditions every residual block on
+[emb(s), emb(τ), obs features]. In the paper's terms it is the "dual-time conditional 1D U-Net"; over one
+action there is no time axis to down-sample, so it is Diffusion Policy's ConditionalUnet1D with linear layers
+where the strided convolutions were: residual blocks of widths ``down_dims`` going in, the same widths coming
+back out, each joined to the block of equal width on the way in (the skips).
 
-Its structure is Diffusion Policy's ConditionalUnet1D with the temporal axis gone: the input is a single
-action, so linear layers stand where strided convolutions down- and up-sample, and the skip connections
-join blocks of equal width.
+The step input selects the mode. This is the one place that convention lives (``MODES``):
+
+    s = 0            streaming: v_θ(a, τ | o), τ ∈ [0, 1]
+    s = t + 1        denoising at diffusers timestep t ∈ {0 … K−1}, τ = 0: the DDPM noise ε (or x0)
+    s = K + 1        one-step generation from noise, τ = 0: a sample in one call (distilled, optional)
+
+Use ``velocity`` / ``denoise`` / ``one_step`` rather than ``forward`` with raw step values.
 """
 
 from __future__ import annotations
@@ -22,7 +28,6 @@ class FiLMResidualBlock(nn.Module):
 
     def __init__(self, in_dim: int, out_dim: int, cond_dim: int, n_groups: int, use_film_scale: bool = True):
         super().__init__()
-        self.out_dim = out_dim
         self.use_film_scale = use_film_scale
         self.layer1 = nn.Sequential(nn.Linear(in_dim, out_dim), nn.GroupNorm(n_groups, out_dim), nn.Mish())
         self.layer2 = nn.Sequential(nn.Linear(out_dim, out_dim), nn.GroupNorm(n_groups, out_dim), nn.Mish())
@@ -50,6 +55,7 @@ class DualTimeConditionalUnet(nn.Module):
         self,
         action_dim: int,
         obs_cond_dim: int,
+        num_train_timesteps: int,
         down_dims: tuple[int, ...] = (256, 512, 1024),
         diffusion_step_embed_dim: int = 128,
         tau_embed_dim: int = 128,
@@ -58,6 +64,7 @@ class DualTimeConditionalUnet(nn.Module):
         use_film_scale: bool = True,
     ):
         super().__init__()
+        self.num_train_timesteps = num_train_timesteps
         self.tau_embed_scale = tau_embed_scale
         self.diffusion_step_encoder = _time_mlp(diffusion_step_embed_dim)
         self.tau_encoder = _time_mlp(tau_embed_dim)
@@ -84,19 +91,35 @@ class DualTimeConditionalUnet(nn.Module):
             nn.Linear(down_dims[0], action_dim),
         )
 
-    def forward(self, action: Tensor, diffusion_step: Tensor, tau: Tensor, obs_cond: Tensor) -> Tensor:
+    # ---- the modes (see the module docstring) ---------------------------------------------------------
+    def velocity(self, action: Tensor, tau: Tensor, obs_cond: Tensor) -> Tensor:
+        """Streaming mode: v_θ(a, τ | o). ``action`` (B, A), ``tau`` (B,) → (B, A)."""
+        return self(action, torch.zeros_like(tau), tau, obs_cond)
+
+    def denoise(self, noisy_action: Tensor, timesteps: Tensor, obs_cond: Tensor) -> Tensor:
+        """Denoising mode at diffusers timesteps t ∈ {0 … K−1} (B,): the ε (or x0) prediction (B, A)."""
+        zeros = torch.zeros(timesteps.shape, device=noisy_action.device, dtype=noisy_action.dtype)
+        return self(noisy_action, timesteps + 1, zeros, obs_cond)
+
+    def one_step(self, noise: Tensor, obs_cond: Tensor) -> Tensor:
+        """One-step generation mode: a sample (B, A) from noise (B, A) in one call."""
+        batch = noise.shape[0]
+        step = torch.full((batch,), self.num_train_timesteps + 1, device=noise.device, dtype=noise.dtype)
+        return self(noise, step, torch.zeros(batch, device=noise.device, dtype=noise.dtype), obs_cond)
+
+    def forward(self, action: Tensor, step: Tensor, tau: Tensor, obs_cond: Tensor) -> Tensor:
         """
         Args:
-            action: (B, A) noisy action (denoising) or current action (streaming).
-            diffusion_step: (B,) embedded diffusion step; 0 means streaming mode.
-            tau: (B,) trajectory time in [0, 1]; 0 in denoising mode.
+            action: (B, A) noisy action (denoising), noise (one-step) or current action (streaming).
+            step: (B,) step input that selects the mode (module docstring).
+            tau: (B,) trajectory time in [0, 1]; 0 outside streaming.
             obs_cond: (B, D) observation features.
         Returns:
-            (B, A): the predicted noise (or clean action), or the streaming velocity.
+            (B, A): the predicted noise (or clean action), a one-step sample, or the streaming velocity.
         """
         cond = torch.cat(
             [
-                self.diffusion_step_encoder(diffusion_step.to(action.dtype)),  # (B, Ek)
+                self.diffusion_step_encoder(step.to(action.dtype)),  # (B, Ek)
                 self.tau_encoder(tau.to(action.dtype) * self.tau_embed_scale),  # (B, Eτ)
                 obs_cond,  # (B, D)
             ],
@@ -104,9 +127,10 @@ class DualTimeConditionalUnet(nn.Module):
         )
         x = action
         skips = []
-        for res1, res2, downsample in self.down:
+        for i, (res1, res2, downsample) in enumerate(self.down):
             x = res2(res1(x, cond), cond)
-            skips.append(x)
+            if i > 0:  # the up path joins every level but the first (as Diffusion Policy's U-Net, which keeps it unused)
+                skips.append(x)
             x = downsample(x)
         for res in self.mid:
             x = res(x, cond)
