@@ -17,14 +17,14 @@ import multiprocessing as mp
 import shutil
 import sys
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import draccus
 import numpy as np
 from tqdm import tqdm
 
-from .envs.tasks import TASKS, EpisodeRecord, Task, get_task
+from .envs.tasks import TASKS, EpisodeRecord, Perturbation, Task, get_task
 
 COLLECTION_FILE = "meta/collection.json"
 
@@ -55,6 +55,13 @@ class CollectConfig:
     use_videos: bool = False
     # Step limit of one attempt; an attempt that has not succeeded by then fails (Push-T's is 300).
     max_episode_steps: int = 300
+    # Recovery demonstrations (DART-style): size of the seeded perturbations added to the *executed* command,
+    # in units of the task's perturbation scale (Push-T: 20 px pusher offset; tactile grasp: 3 / 3 / 2 mm hand
+    # offset and a 15 % log-normal squeeze factor); 0 = none. The recorded action stays the expert's own.
+    perturb_scale: float = 0.0
+    # Probability per tick that a perturbation burst starts, and the burst length range (ticks).
+    perturb_prob: float = 0.05
+    perturb_ticks: tuple[int, int] = (3, 10)
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -75,11 +82,16 @@ class CollectConfig:
         if self.max_attempts < self.num_episodes:
             raise ValueError(f"--max_attempts={self.max_attempts} is below --num_episodes={self.num_episodes}.")
         get_task(self.task).check_obs_type(self.obs_type)
+        self.perturbation  # validates the perturbation fields  # noqa: B018
+
+    @property
+    def perturbation(self) -> Perturbation:
+        return Perturbation(scale=self.perturb_scale, prob=self.perturb_prob, ticks=tuple(self.perturb_ticks))
 
 
-def _run_attempt(args: tuple[str, str, int, int]) -> EpisodeRecord:
-    task_name, obs_type, seed, max_steps = args
-    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps)
+def _run_attempt(args: tuple[str, str, int, int, Perturbation]) -> EpisodeRecord:
+    task_name, obs_type, seed, max_steps, perturbation = args
+    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation)
 
 
 def attempts_in_seed_order(cfg: CollectConfig):
@@ -87,7 +99,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
     seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps))
+            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -96,7 +108,8 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                pending.append(pool.apply_async(_run_attempt, ((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps),)))
+                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation)
+                pending.append(pool.apply_async(_run_attempt, (args,)))
 
         for _ in range(2 * cfg.num_workers):
             submit()
@@ -127,7 +140,8 @@ def collect(cfg: CollectConfig) -> Path:
     try:
         for record in attempts_in_seed_order(cfg):
             keep = record.success or cfg.keep_failed
-            log.append({"seed": record.seed, "success": record.success, "saved": keep, "length": record.length})
+            log.append({"seed": record.seed, "success": record.success, "saved": keep, "length": record.length,
+                        "perturbed_ticks": record.perturbed_ticks})
             if keep:
                 for frame in record.frames:
                     dataset.add_frame({**frame, "task": task.description})
@@ -151,7 +165,8 @@ def collect(cfg: CollectConfig) -> Path:
             f"Only {saved} of {cfg.num_episodes} episodes succeeded in --max_attempts={cfg.max_attempts} attempts; "
             f"nothing was written to {root}."
         )
-    summary = {"task": task.name, "obs_type": cfg.obs_type, "seed": cfg.seed, "attempts": len(log), "episodes": log}
+    summary = {"task": task.name, "obs_type": cfg.obs_type, "seed": cfg.seed, "attempts": len(log),
+               "perturbation": asdict(cfg.perturbation), "episodes": log}
     (staging / COLLECTION_FILE).write_text(json.dumps(summary, indent=1))
     if root.exists():
         shutil.rmtree(root)
@@ -186,7 +201,7 @@ def cli() -> None:
     """Console entry point: usage errors print one line and exit with status 2."""
     try:
         main()
-    except (ValueError, FileExistsError) as e:
+    except (ValueError, FileExistsError, ImportError) as e:
         print(f"lerobot-tdp-collect: error: {e}", file=sys.stderr)
         sys.exit(2)
 

@@ -122,3 +122,33 @@ def test_resume_continues_from_the_last_checkpoint(tiny_state_dataset, tmp_path)
     assert moved > 0 and ema_moved > 0
     assert gap < 0.5 * moved, (gap, moved)  # continued from step 4, not restarted
     assert ema_gap < 0.5 * ema_moved, (ema_gap, ema_moved)
+
+
+def run_cli_failing(name: str, *args: str) -> str:
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+    proc = subprocess.run([str(BIN / name), *args], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode != 0, f"{name} {args} should have failed"
+    return proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize(
+    "flag, message",
+    [
+        ("--policy.k=-1", "`k` must be > 0, got -1.0"),
+        ("--policy.num_inference_steps=0", "`num_inference_steps` must be an integer >= 1, got 0"),
+        ("--policy.tactile_encoder=transformer", "`tactile_encoder` must be one of ('mlp', 'conv', 'pca')"),
+    ],
+)
+def test_invalid_policy_field_is_named_by_lerobot_train(flag, message, tiny_state_dataset, tmp_path):
+    out = run_cli_failing("lerobot-train", *TINY_POLICY, flag, "--dataset.repo_id=local/tiny_pusht",
+                          f"--dataset.root={tiny_state_dataset}", f"--output_dir={tmp_path / 'train'}", "--steps=1")
+    assert message in out
+    assert "Couldn't instantiate class TDPConfig" not in out
+
+
+def test_invalid_policy_field_is_named_by_lerobot_eval(tiny_state_dataset, tmp_path):
+    train(tiny_state_dataset, tmp_path / "train", 1)
+    out = run_cli_failing("lerobot-eval", f"--policy.path={_checkpoint(tmp_path / 'train', 1)}", "--env.type=pusht",
+                          "--policy.warm_start_strength=2", "--eval.n_episodes=1", "--eval.batch_size=1",
+                          f"--output_dir={tmp_path / 'eval'}")
+    assert "`warm_start_strength` must be in (0, 1], got 2.0" in out

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig, PushtEnv
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from .disturbances import KickSchedule, PushTKickWrapper
 from .pusht import TASK_DESCRIPTION
@@ -18,8 +18,9 @@ from .pusht import TASK_DESCRIPTION
 def make_kicked_pusht(gym_kwargs: dict, schedule: KickSchedule, disable_env_checker: bool = True) -> gym.Env:
     """One gym-pusht env with kicks. Module-level and importing gym_pusht itself, so it also works inside
     AsyncVectorEnv's forkserver workers (where a bare gym.make('gym_pusht/...') finds no registration)."""
-    import gym_pusht  # noqa: F401
+    from ..extras import require
 
+    require("gym_pusht", "--env.type=pusht_disturbed")  # registers gym_pusht/PushT-v0
     env = gym.make("gym_pusht/PushT-v0", disable_env_checker=disable_env_checker, **gym_kwargs)
     return PushTKickWrapper(env, schedule, task_description=TASK_DESCRIPTION)
 
@@ -68,8 +69,10 @@ class PushtDisturbedEnv(PushtEnv):
 def make_tactile_grasp(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
     """One TactileGrasp env behind gymnasium's TimeLimit (lerobot-eval reads ``_max_episode_steps``).
     Module-level so that AsyncVectorEnv's forkserver workers can build it."""
+    from ..extras import require
     from . import TACTILE_GRASP_ID, register_gym_envs
 
+    require("mujoco", "--env.type=tactile_grasp")
     register_gym_envs()
     return gym.make(TACTILE_GRASP_ID, max_episode_steps=max_episode_steps, disable_env_checker=True, **gym_kwargs)
 
@@ -95,6 +98,9 @@ class TactileGraspEnvConfig(EnvConfig):
     taxels: tuple[int, int] = (16, 24)
     # Extra downward pull on the box during the lift (reactivity test).
     disturbance: bool = False
+    # Deliver the tactile vector as observation.environment_state (for LeRobot's Diffusion Policy, which reads
+    # no other low-dimensional input; train it on a dataset converted with lerobot-tdp-convert).
+    tactile_as_environment_state: bool = False
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -110,6 +116,10 @@ class TactileGraspEnvConfig(EnvConfig):
             "tactile": PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,)),
         }
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "tactile": "observation.tactile"}
+        if self.tactile_as_environment_state:
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_tactile,))
+            del self.features["tactile"]
+            self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
         if self.obs_type == "pixels_agent_pos":
             for cam in CAMERAS:
                 self.features[f"pixels/{cam}"] = PolicyFeature(
@@ -123,6 +133,7 @@ class TactileGraspEnvConfig(EnvConfig):
             "obs_type": self.obs_type, "render_mode": self.render_mode, "image_size": self.image_size,
             "taxels": tuple(self.taxels), "disturbance": self.disturbance,
             "visualization_size": self.visualization_size,
+            "tactile_as_environment_state": self.tactile_as_environment_state,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .tasks import EpisodeRecord, record_expert_episode
+from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, record_expert_episode
 
 TASK_DESCRIPTION = "Push the T-shaped block onto the T-shaped target."
 GYM_ID = "gym_pusht/PushT-v0"
@@ -59,12 +59,24 @@ class PushTTask:
             }
         return features
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS) -> EpisodeRecord:
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS,
+                           perturbation: Perturbation | None = None) -> EpisodeRecord:
         """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
         from ..experts.pusht_expert import PushTExpert
 
         env = make_pusht_env(obs_type)
         expert = PushTExpert()
         expert.reset(seed)
-        # float32 actions: exactly what is recorded is what is executed
-        return record_expert_episode(env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps)
+        perturb = PerturbationBursts(perturbation, perturb_pusher, seed) if perturbation and perturbation.enabled else None
+        # float32 actions: exactly what is recorded is what is executed (unless perturbed)
+        return record_expert_episode(env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps,
+                                     perturb)
+
+
+PERTURB_PX = 20.0  # std of a perturbation burst's pusher offset at scale 1
+
+
+def perturb_pusher(rng: np.random.Generator, scale: float):
+    """One burst: the pusher target shifted by a seeded offset (px), kept inside the workspace."""
+    offset = rng.normal(0.0, PERTURB_PX * scale, 2)
+    return lambda action: np.clip(action + offset, 0.0, 512.0)

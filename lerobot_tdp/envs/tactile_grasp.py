@@ -12,6 +12,8 @@ ones LeRobot's ``preprocess_observation`` maps: ``agent_pos`` → ``observation.
 velocity xyz, finger closure, squeeze force), ``tactile`` → ``observation.tactile`` (2 pads × 3 channels ×
 taxels; 2 × 3 × 16 × 24 = 2,304 by default; depth in mm, slip in cm/s), and with ``obs_type="pixels_agent_pos"``
 ``pixels`` → ``observation.images.top`` / ``observation.images.wrist`` (RGB, rendered headless with EGL).
+With ``tactile_as_environment_state=True`` the tactile vector comes as ``environment_state`` (→
+``observation.environment_state``, what LeRobot's Diffusion Policy reads).
 Action (4): hand target x, y, z (m) and squeeze force (N; negative opens the fingers).
 """
 
@@ -26,6 +28,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+
+from ..dataset_tools import tactile_feature
 
 TASK_DESCRIPTION = "Grasp the fragile box and lift it 5 cm without crushing it."
 FPS = 50
@@ -45,9 +49,17 @@ DEPTH_SCALE = 1e3  # m → mm
 SLIP_SCALE = 1e2  # m/s → cm/s
 
 
+TACTILE_CHANNELS = ["depth_mm", "slip_a_cm_s", "slip_b_cm_s"]
+
+
 def tactile_dim(taxels: tuple[int, int]) -> int:
     """Length of ``observation.tactile``: 2 pads × 3 channels × the taxel grid."""
     return 2 * 3 * taxels[0] * taxels[1]
+
+
+def tactile_layout(taxels: tuple[int, int]) -> tuple[int, int, int, int]:
+    """(pads, channels, rows, cols) of the flat ``observation.tactile``, in the order it is flattened."""
+    return (2, len(TACTILE_CHANNELS), taxels[1], taxels[0])
 
 
 @dataclass(frozen=True)
@@ -165,6 +177,7 @@ class TactileGraspEnv(gym.Env):
         taxels: tuple[int, int] = (16, 24),
         disturbance: bool = False,
         visualization_size: int = 256,
+        tactile_as_environment_state: bool = False,
     ):
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type={obs_type!r} is not one of {OBS_TYPES}.")
@@ -174,6 +187,8 @@ class TactileGraspEnv(gym.Env):
             raise ValueError(f"taxels must be two grid sizes >= 2, got {taxels}.")
         self.obs_type, self.render_mode, self.image_size = obs_type, render_mode, image_size
         self.taxels, self.disturbance, self.visualization_size = tuple(taxels), disturbance, visualization_size
+        # LeRobot maps the observation key "environment_state" to observation.environment_state.
+        self.tactile_obs_key = "environment_state" if tactile_as_environment_state else "tactile"
         self.task = self.task_description = TASK_DESCRIPTION
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
         self.data = mujoco.MjData(self.model)
@@ -181,7 +196,7 @@ class TactileGraspEnv(gym.Env):
         n_tactile = tactile_dim(self.taxels)
         obs = {
             "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
-            "tactile": spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
+            self.tactile_obs_key: spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
         }
         if obs_type == "pixels_agent_pos":
             obs["pixels"] = spaces.Dict(
@@ -316,7 +331,8 @@ class TactileGraspEnv(gym.Env):
         return np.array([*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]], np.float32)
 
     def _observation(self) -> dict:
-        obs = {"agent_pos": self._proprio(), "tactile": self.tactile_readings().reshape(-1).astype(np.float32)}
+        obs = {"agent_pos": self._proprio(),
+               self.tactile_obs_key: self.tactile_readings().reshape(-1).astype(np.float32)}
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self._camera_images()
         return obs
@@ -375,10 +391,9 @@ class TactileGraspTask:
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)
-        n_tactile = tactile_dim(self.taxels)
         features = {
             "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
-            "observation.tactile": {"dtype": "float32", "shape": (n_tactile,), "names": None},
+            "observation.tactile": tactile_feature(tactile_layout(self.taxels), TACTILE_CHANNELS),
             "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES},
         }
         if obs_type == "image":
@@ -395,12 +410,34 @@ class TactileGraspTask:
             disturbance=disturbance, render_mode=None,
         )
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS):
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS,
+                           perturbation=None):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
-        from .tasks import record_expert_episode
+        from .tasks import PerturbationBursts, record_expert_episode
 
         env = self.make_env(obs_type)
         expert = TactileGraspExpert()
         expert.reset(seed)
-        return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps)
+        perturb = PerturbationBursts(perturbation, perturb_grasp, seed) if perturbation and perturbation.enabled else None
+        return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb)
+
+
+PERTURB_HAND_M = np.array([0.003, 0.003, 0.002])  # std of a burst's hand-target offset at scale 1
+PERTURB_GRIP_LOG = 0.15  # std of a burst's log grip-force factor at scale 1
+
+
+def perturb_grasp(rng: np.random.Generator, scale: float):
+    """One burst: the hand target shifted by a seeded offset and a squeeze (not an opening) scaled by a seeded
+    factor, inside the action bounds."""
+    offset = rng.normal(0.0, PERTURB_HAND_M * scale)
+    factor = float(np.exp(rng.normal(0.0, PERTURB_GRIP_LOG * scale)))
+
+    def apply(action: np.ndarray) -> np.ndarray:
+        out = np.array(action, dtype=np.float64)
+        out[:3] = np.clip(out[:3] + offset, HAND_LOW, HAND_HIGH)
+        if out[3] > 0:
+            out[3] *= factor
+        return out
+
+    return apply

@@ -16,6 +16,51 @@ class EpisodeRecord:
     success: bool
     length: int
     frames: list[dict[str, np.ndarray]] = field(default_factory=list, repr=False)
+    perturbed_ticks: int = 0
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Recovery demonstrations (DART-style): at every tick, with probability ``prob``, a burst of
+    ``ticks[0]``…``ticks[1]`` ticks starts during which the *executed* command is the expert's with one seeded
+    offset applied (its size: the task's perturbation scale × ``scale``); the recorded action is always the
+    expert's own, so the data shows how to correct the states a policy drifts into. ``scale=0``: none."""
+
+    scale: float = 0.0
+    prob: float = 0.05
+    ticks: tuple[int, int] = (3, 10)
+
+    def __post_init__(self):
+        if self.scale < 0:
+            raise ValueError(f"perturbation scale must be >= 0, got {self.scale}.")
+        if not 0.0 <= self.prob <= 1.0:
+            raise ValueError(f"perturbation prob must be in [0, 1], got {self.prob}.")
+        if len(self.ticks) != 2 or not 1 <= self.ticks[0] <= self.ticks[1]:
+            raise ValueError(f"perturbation ticks must be (min, max) with 1 <= min <= max, got {self.ticks}.")
+
+    @property
+    def enabled(self) -> bool:
+        return self.scale > 0 and self.prob > 0
+
+
+class PerturbationBursts:
+    """Executed command of each tick under a ``Perturbation``: ``sample_offset(rng, scale)`` returns the function
+    one burst applies to the expert's action. Seeded, so an episode is reproducible."""
+
+    def __init__(self, spec: Perturbation, sample_offset, seed: int):
+        self.spec, self.sample_offset = spec, sample_offset
+        self.rng = np.random.default_rng([seed, 0x9E37])  # independent of the env's and the expert's streams
+        self.remaining, self.apply, self.perturbed_ticks = 0, None, 0
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        if self.remaining == 0 and self.rng.random() < self.spec.prob:
+            self.remaining = int(self.rng.integers(self.spec.ticks[0], self.spec.ticks[1] + 1))
+            self.apply = self.sample_offset(self.rng, self.spec.scale)
+        if self.remaining == 0:
+            return action
+        self.remaining -= 1
+        self.perturbed_ticks += 1
+        return np.asarray(self.apply(action), dtype=action.dtype)
 
 
 class Task(Protocol):
@@ -26,34 +71,45 @@ class Task(Protocol):
 
     def features(self, obs_type: str) -> dict: ...
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int) -> EpisodeRecord: ...
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int,
+                           perturbation: Perturbation | None = None) -> EpisodeRecord: ...
 
     def check_obs_type(self, obs_type: str) -> None: ...
 
 
-def record_expert_episode(env, act, to_frame, seed: int, max_steps: int) -> EpisodeRecord:
+def record_expert_episode(env, act, to_frame, seed: int, max_steps: int,
+                          perturb: PerturbationBursts | None = None) -> EpisodeRecord:
     """Run ``act()`` (the expert's next action) on ``env`` from ``reset(seed=seed)`` until termination or
-    ``max_steps``, recording ``to_frame(obs)`` plus the action of every tick; closes ``env``."""
+    ``max_steps``, recording ``to_frame(obs)`` plus the expert's action of every tick; ``perturb`` (optional)
+    turns that action into the one executed. Closes ``env``."""
     obs, _ = env.reset(seed=seed)
     frames, success = [], False
     for _ in range(max_steps):
         action = act()
         frames.append({**to_frame(obs), "action": action})
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(perturb(action) if perturb is not None else action)
         success = bool(info["is_success"])
         if terminated or truncated:
             break
     env.close()
-    return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames)
+    return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames,
+                         perturbed_ticks=perturb.perturbed_ticks if perturb is not None else 0)
 
 
 def _pusht() -> Task:
+    from ..extras import require
+
+    for module in ("gym_pusht", "pymunk", "shapely"):
+        require(module, "The pusht task (env and expert)")
     from .pusht import PushTTask
 
     return PushTTask()
 
 
 def _tactile_grasp() -> Task:
+    from ..extras import require
+
+    require("mujoco", "The tactile_grasp task")
     from .tactile_grasp import TactileGraspTask
 
     return TactileGraspTask()

@@ -22,7 +22,7 @@ TOUCH_FORCE = 0.3  # N used to close onto the box
 SLIP_THRESHOLD = 1.5  # cm/s of mean taxel slip that counts as sliding (lifting moves at 5 cm/s)
 FORCE_GAIN = 1.1  # squeeze ratio per slipping tick
 ON_TABLE = 0.002  # m of lift below which the box is still resting on the table
-SETTLE_TICKS = 4  # ticks of contact before lifting
+SETTLE_TICKS = 1  # ticks of contact before lifting (a longer wait is a timer the policy cannot observe)
 REGRASP_RISE = 0.008  # m the pads may slide up a resting box before the hand re-grasps it lower
 
 
