@@ -35,18 +35,23 @@ OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (2,))}
 
 
 def make_policies(widths: tuple[int, ...], compile_tdp: bool) -> dict[str, torch.nn.Module]:
-    common = dict(input_features=dict(INPUTS), output_features=dict(OUTPUTS), down_dims=widths, device="cpu")
+    common = {"input_features": dict(INPUTS), "output_features": dict(OUTPUTS), "down_dims": widths, "device": "cpu"}
     policies = {
         "tdp (DDIM-2)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-2, no_grad)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-10)": TDPPolicy(TDPConfig(**common, num_inference_steps=10)),
     }
     if compile_tdp:
-        policies["tdp (DDIM-2, compile_model)"] = TDPPolicy(TDPConfig(**common, num_inference_steps=2,
-                                                                      compile_model=True))
+        policies["tdp (DDIM-2, compile_model)"] = TDPPolicy(
+            TDPConfig(**common, num_inference_steps=2, compile_model=True)
+        )
     for steps in (10, 100):
         cfg = DiffusionConfig(
-            **common, horizon=16, n_action_steps=8, n_obs_steps=2, noise_scheduler_type="DDIM",
+            **common,
+            horizon=16,
+            n_action_steps=8,
+            n_obs_steps=2,
+            noise_scheduler_type="DDIM",
             num_inference_steps=steps,
         )
         policies[f"diffusion (DDIM-{steps})"] = DiffusionPolicy(cfg)
@@ -57,7 +62,9 @@ def train_throughput(policy, batch_size: int, steps: int, warmup: int = 3) -> fl
     """Samples per second of forward + backward + optimizer step."""
     g = torch.Generator().manual_seed(0)
     horizon = len(policy.config.action_delta_indices)
-    batch = {k: torch.rand(batch_size, policy.config.n_obs_steps, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()}
+    batch = {
+        k: torch.rand(batch_size, policy.config.n_obs_steps, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()
+    }
     batch["action"] = torch.rand(batch_size, horizon, 2, generator=g) * 2 - 1
     batch["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)
     policy.train()
@@ -83,15 +90,22 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (a control loop's core)")
     parser.add_argument("--batch_size", type=int, default=64)
     parser.add_argument("--train_steps", type=int, default=10)
-    parser.add_argument("--compile", action="store_true",
-                        help="add TDP with --policy.compile_model=true (its compile time is reported, not timed)")
+    parser.add_argument(
+        "--compile",
+        action="store_true",
+        help="add TDP with --policy.compile_model=true (its compile time is reported, not timed)",
+    )
     parser.add_argument("--out", type=Path, default=Path("outputs/benchmarks/latency.json"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     all_widths = [tuple(int(w) for w in s.split(",")) for s in (args.widths or ["256,512,1024", "64,128,256"])]
-    results = {"machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} thread(s)",
-               "torch": torch.__version__, "date": time.strftime("%Y-%m-%d"), "configs": {}}
+    results = {
+        "machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} thread(s)",
+        "torch": torch.__version__,
+        "date": time.strftime("%Y-%m-%d"),
+        "configs": {},
+    }
     for widths in all_widths:
         rows = {}
         for name, policy in make_policies(widths, args.compile).items():
@@ -100,8 +114,9 @@ def main() -> None:
             if policy.config.type == "tdp" and policy.config.compile_model:  # compile outside the timed ticks
                 tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, 8, warmup=8)
             compile_s = time.perf_counter() - compile_start
-            seconds, boundary = tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks,
-                                               args.warmup, grad_mode=grad_mode)
+            seconds, boundary = tick_latencies(
+                policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks, args.warmup, grad_mode=grad_mode
+            )
             params = sum(p.numel() for n, p in policy.named_parameters() if not n.startswith("ema."))
             rows[name] = {
                 "params_M": params / 1e6,
@@ -115,15 +130,24 @@ def main() -> None:
                 rows[name]["compile_s"] = compile_s
         results["configs"]["x".join(map(str, widths))] = rows
         print(f"\n### U-Net widths {widths}  ({results['machine']})\n")
-        print("| policy | params (M) | tick mean / p50 / p99 / max (ms) | boundary mean / p99 | other ticks mean / p99 | train samples/s |")
+        print(
+            "| policy | params (M) | tick mean / p50 / p99 / max (ms) | boundary mean / p99 | other ticks mean / p99 "
+            "| train samples/s |"
+        )
         print("|---|---|---|---|---|---|")
         for name, r in rows.items():
             a, b, o = r["all_ticks_ms"], r["boundary_ticks_ms"], r["other_ticks_ms"]
-            print(f"| {name} | {r['params_M']:.1f} | {a['mean']:.2f} / {a['p50']:.2f} / {a['p99']:.2f} / {a['max']:.2f} "
-                  f"| {b['mean']:.2f} / {b['p99']:.2f} | {o['mean']:.2f} / {o['p99']:.2f} | {r['train_samples_per_s']:.0f} |")
+            print(
+                f"| {name} | {r['params_M']:.1f} | {a['mean']:.2f} / {a['p50']:.2f} / {a['p99']:.2f} / {a['max']:.2f} "
+                f"| {b['mean']:.2f} / {b['p99']:.2f} | {o['mean']:.2f} / {o['p99']:.2f} "
+                f"| {r['train_samples_per_s']:.0f} |"
+            )
         tdp, dp = rows["tdp (DDIM-2)"], rows["diffusion (DDIM-10)"]
-        print(f"\np99 tick latency tdp / diffusion(DDIM-10) = {tdp['all_ticks_ms']['p99'] / dp['all_ticks_ms']['p99']:.2f}; "
-              f"train throughput tdp / diffusion = {tdp['train_samples_per_s'] / dp['train_samples_per_s']:.2f}")
+        print(
+            "\np99 tick latency tdp / diffusion(DDIM-10) = "
+            f"{tdp['all_ticks_ms']['p99'] / dp['all_ticks_ms']['p99']:.2f}; "
+            f"train throughput tdp / diffusion = {tdp['train_samples_per_s'] / dp['train_samples_per_s']:.2f}"
+        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1))
     print(f"\nwrote {args.out}")

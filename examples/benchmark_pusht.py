@@ -14,7 +14,9 @@ weights through CLI overrides. Results: ``examples/results/pusht_<tier>.json`` a
 Tuning pass (same data and budget, one training-side change per policy, see ``RUNS``)::
 
     python examples/benchmark_pusht.py --tier=cpu --results=examples/results/pusht_cpu_tuning.json \
-        --compare_with=examples/results/pusht_cpu.json --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,diffusion_sample_ddim2,diffusion_sample_n4
+        --compare_with=examples/results/pusht_cpu.json \
+        --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,\
+diffusion_sample_ddim2,diffusion_sample_n4
 
 Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net
 widths, horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched:
@@ -68,13 +70,32 @@ class Tier:
 
 
 TIERS = {
-    "smoke": Tier(episodes=3, steps=4, batch_size=4, widths=(32, 64), lr=1e-3, warmup=1, eval_episodes=2,
-                  episode_length=24, kick_first_step=3, kick_last_step=12, num_workers=0,
-                  latency_ticks=16),
-    "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
-                eval_episodes=50),
-    "gpu": Tier(episodes=200, steps=60000, batch_size=256, widths=(256, 512, 1024), lr=1e-4, warmup=500,
-                eval_episodes=100, device="cuda", num_workers=8),
+    "smoke": Tier(
+        episodes=3,
+        steps=4,
+        batch_size=4,
+        widths=(32, 64),
+        lr=1e-3,
+        warmup=1,
+        eval_episodes=2,
+        episode_length=24,
+        kick_first_step=3,
+        kick_last_step=12,
+        num_workers=0,
+        latency_ticks=16,
+    ),
+    "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=50),
+    "gpu": Tier(
+        episodes=200,
+        steps=60000,
+        batch_size=256,
+        widths=(256, 512, 1024),
+        lr=1e-4,
+        warmup=500,
+        eval_episodes=100,
+        device="cuda",
+        num_workers=8,
+    ),
 }
 
 # trained run → (policy type, extra lerobot-train overrides). Every run gets the same data and budget.
@@ -115,19 +136,30 @@ ALL_POLICIES = {**POLICIES, **TUNING}
 EVAL_SEED = 100000
 # (a, b, condition) reported as paired differences on the same seeds: the goals, then the tuned variants.
 COMPARISONS = [
-    ("tdp", "diffusion", "clean"), ("tdp", "tdp_ddim10", "clean"), ("diffusion_ddim2", "diffusion", "clean"),
-    ("tdp", "diffusion", "disturbed"), ("tdp_warm_start", "diffusion", "disturbed"),
-    ("tdp_warm_start", "tdp_ddim10", "clean"), ("tdp_stream_only", "diffusion", "clean"),
-    ("tdp_stream_only", "diffusion", "disturbed"), ("diffusion_n4", "tdp_warm_start", "clean"),
-    ("tdp_warm_start", "diffusion_n4", "disturbed"), ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
+    ("tdp", "diffusion", "clean"),
+    ("tdp", "tdp_ddim10", "clean"),
+    ("diffusion_ddim2", "diffusion", "clean"),
+    ("tdp", "diffusion", "disturbed"),
+    ("tdp_warm_start", "diffusion", "disturbed"),
+    ("tdp_warm_start", "tdp_ddim10", "clean"),
+    ("tdp_stream_only", "diffusion", "clean"),
+    ("tdp_stream_only", "diffusion", "disturbed"),
+    ("diffusion_n4", "tdp_warm_start", "clean"),
+    ("tdp_warm_start", "diffusion_n4", "disturbed"),
+    ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
     ("tdp_open_loop_stream", "tdp", "disturbed"),
     # tuning pass: each tuned run against its untuned self, then the tuned policies against each other
-    ("tdp_sigma0_0.2", "tdp", "clean"), ("tdp_sigma0_0.2", "tdp", "disturbed"),
-    ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "clean"), ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "disturbed"),
-    ("diffusion_sample", "diffusion", "clean"), ("diffusion_sample", "diffusion", "disturbed"),
-    ("diffusion_sample_n4", "diffusion_n4", "clean"), ("diffusion_sample_n4", "diffusion_n4", "disturbed"),
+    ("tdp_sigma0_0.2", "tdp", "clean"),
+    ("tdp_sigma0_0.2", "tdp", "disturbed"),
+    ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "clean"),
+    ("tdp_sigma0_0.2_warm_start", "tdp_warm_start", "disturbed"),
+    ("diffusion_sample", "diffusion", "clean"),
+    ("diffusion_sample", "diffusion", "disturbed"),
+    ("diffusion_sample_n4", "diffusion_n4", "clean"),
+    ("diffusion_sample_n4", "diffusion_n4", "disturbed"),
     ("diffusion_sample_ddim2", "diffusion_sample", "clean"),
-    ("tdp", "diffusion_sample_ddim2", "clean"), ("tdp", "diffusion_sample_ddim2", "disturbed"),
+    ("tdp", "diffusion_sample_ddim2", "clean"),
+    ("tdp", "diffusion_sample_ddim2", "disturbed"),
     ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "clean"),
     ("tdp_sigma0_0.2_warm_start", "diffusion_sample_n4", "disturbed"),
 ]
@@ -137,12 +169,22 @@ def train_args(run: str, tier: Tier, data: Path, out: Path) -> list[str]:
     kind, run_overrides = RUNS[run]
     widths = "[" + ",".join(map(str, tier.widths)) + "]"
     common = [
-        f"--policy.type={kind}", f"--policy.down_dims={widths}", f"--policy.optimizer_lr={tier.lr}",
-        f"--policy.scheduler_warmup_steps={tier.warmup}", f"--policy.device={tier.device}", "--policy.push_to_hub=false",
-        f"--policy.normalization_mapping={NORMALIZATION}", "--dataset.repo_id=local/pusht_state",
-        f"--dataset.root={data}", f"--steps={tier.steps}", f"--batch_size={tier.batch_size}",
-        f"--num_workers={tier.num_workers}", f"--save_freq={tier.steps}", f"--log_freq={max(1, tier.steps // 20)}",
-        "--seed=1000", f"--output_dir={out}",
+        f"--policy.type={kind}",
+        f"--policy.down_dims={widths}",
+        f"--policy.optimizer_lr={tier.lr}",
+        f"--policy.scheduler_warmup_steps={tier.warmup}",
+        f"--policy.device={tier.device}",
+        "--policy.push_to_hub=false",
+        f"--policy.normalization_mapping={NORMALIZATION}",
+        "--dataset.repo_id=local/pusht_state",
+        f"--dataset.root={data}",
+        f"--steps={tier.steps}",
+        f"--batch_size={tier.batch_size}",
+        f"--num_workers={tier.num_workers}",
+        f"--save_freq={tier.steps}",
+        f"--log_freq={max(1, tier.steps // 20)}",
+        "--seed=1000",
+        f"--output_dir={out}",
     ]
     if kind == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
         common += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
@@ -150,14 +192,29 @@ def train_args(run: str, tier: Tier, data: Path, out: Path) -> list[str]:
 
 
 def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
-    env_args = ["--env.type=pusht_disturbed", f"--env.kick_first_step={tier.kick_first_step}",
-                f"--env.kick_last_step={tier.kick_last_step}"] if disturbed else ["--env.type=pusht"]
+    env_args = (
+        [
+            "--env.type=pusht_disturbed",
+            f"--env.kick_first_step={tier.kick_first_step}",
+            f"--env.kick_last_step={tier.kick_last_step}",
+        ]
+        if disturbed
+        else ["--env.type=pusht"]
+    )
     cmd = [
-        str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", *overrides, *env_args,
-        "--env.obs_type=environment_state_agent_pos", f"--env.episode_length={tier.episode_length}",
-        f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_episodes}",
-        "--eval.use_async_envs=false", "--eval.recording=true", f"--policy.device={tier.device}",
-        f"--seed={EVAL_SEED}", f"--output_dir={out}",
+        str(BIN / "lerobot-eval"),
+        f"--policy.path={checkpoint}",
+        *overrides,
+        *env_args,
+        "--env.obs_type=environment_state_agent_pos",
+        f"--env.episode_length={tier.episode_length}",
+        f"--eval.n_episodes={tier.eval_episodes}",
+        f"--eval.batch_size={tier.eval_episodes}",
+        "--eval.use_async_envs=false",
+        "--eval.recording=true",
+        f"--policy.device={tier.device}",
+        f"--seed={EVAL_SEED}",
+        f"--output_dir={out}",
     ]
     return eval_scores(cmd, out, tier.eval_episodes)
 
@@ -170,8 +227,10 @@ def comparison_pool(results: dict, compare_with: Path | None) -> tuple[dict, lis
         other = json.loads(Path(compare_with).read_text())
         for key in ("eval_seed", "eval_episodes", "episode_length"):
             if other["budget"].get(key) != results["budget"][key]:
-                raise ValueError(f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
-                                 f"{results['budget'][key]!r}; paired comparisons need the same seeds.")
+                raise ValueError(
+                    f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
+                    f"{results['budget'][key]!r}; paired comparisons need the same seeds."
+                )
         pool = {**results, "policies": {**other["policies"], **results["policies"]}}
     pairs = [p for p in COMPARISONS if p[0] in results["policies"] or p[1] in results["policies"]]
     return pool, pairs
@@ -182,10 +241,17 @@ def main() -> None:
     parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
     parser.add_argument("--work_dir", type=Path, default=None, help="default outputs/benchmark/pusht_<tier>")
     parser.add_argument("--results", type=Path, default=None, help="default examples/results/pusht_<tier>.json")
-    parser.add_argument("--compare_with", type=Path, default=None,
-                        help="results file of the same tier and eval seeds whose policies join the paired comparisons")
-    parser.add_argument("--policies", default=",".join(POLICIES),
-                        help="comma-separated names from " + ",".join(ALL_POLICIES) + " (default: all but the tuning pass)")
+    parser.add_argument(
+        "--compare_with",
+        type=Path,
+        default=None,
+        help="results file of the same tier and eval seeds whose policies join the paired comparisons",
+    )
+    parser.add_argument(
+        "--policies",
+        default=",".join(POLICIES),
+        help="comma-separated names from " + ",".join(ALL_POLICIES) + " (default: all but the tuning pass)",
+    )
     args = parser.parse_args()
     tier = TIERS[args.tier]
     names = args.policies.split(",")
@@ -198,8 +264,19 @@ def main() -> None:
 
     data = work / "data"
     if not (data / "meta" / "collection.json").exists():
-        run_cli([str(BIN / "lerobot-tdp-collect"), "--task=pusht", "--obs_type=state", f"--num_episodes={tier.episodes}",
-             "--seed=0", f"--root={data}", "--num_workers=2", "--overwrite=true"], work / "collect.log")
+        run_cli(
+            [
+                str(BIN / "lerobot-tdp-collect"),
+                "--task=pusht",
+                "--obs_type=state",
+                f"--num_episodes={tier.episodes}",
+                "--seed=0",
+                f"--root={data}",
+                "--num_workers=2",
+                "--overwrite=true",
+            ],
+            work / "collect.log",
+        )
     collection = json.loads((data / "meta" / "collection.json").read_text())
 
     runs = {}
@@ -215,7 +292,9 @@ def main() -> None:
             (work / "train" / f"{run}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
         stats = json.loads((work / "train" / f"{run}.json").read_text())
         runs[run] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
-        print(f"[{run}] trained: {runs[run]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True)
+        print(
+            f"[{run}] trained: {runs[run]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True
+        )
 
     policies = {}
     for name in names:
@@ -231,23 +310,41 @@ def main() -> None:
         entry["train_samples_per_s"] = runs[run]["samples_per_s"]
         entry["train_peak_rss_mb"] = runs[run]["peak_rss_mb"]
         policies[name] = entry
-        print(f"[{name}] clean {entry['clean']}  disturbed {entry['disturbed']}  latency {entry['latency_ms']}", flush=True)
+        print(
+            f"[{name}] clean {entry['clean']}  disturbed {entry['disturbed']}  latency {entry['latency_ms']}",
+            flush=True,
+        )
 
     lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
         "date": time.strftime("%Y-%m-%d"),
-        "dataset": {"task": "pusht", "obs_type": "state", "episodes": len(lengths), "frames": int(sum(lengths)),
-                    "expert_attempts": collection["attempts"], "seed": collection["seed"]},
-        "budget": {**{k: v for k, v in asdict(tier).items() if k != "latency_ticks"}, "widths": list(tier.widths),
-                   "eval_seed": EVAL_SEED, "wall_min": (time.time() - started) / 60},
+        "dataset": {
+            "task": "pusht",
+            "obs_type": "state",
+            "episodes": len(lengths),
+            "frames": int(sum(lengths)),
+            "expert_attempts": collection["attempts"],
+            "seed": collection["seed"],
+        },
+        "budget": {
+            **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
+            "widths": list(tier.widths),
+            "eval_seed": EVAL_SEED,
+            "wall_min": (time.time() - started) / 60,
+        },
         "policies": policies,
     }
     comparisons = comparisons_table(*comparison_pool(results, args.compare_with))
     write_results(results, results_path, extra_markdown=comparisons)
-    print("\n" + markdown_table(results) + "\n\n" + comparisons
-          + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}")
+    print(
+        "\n"
+        + markdown_table(results)
+        + "\n\n"
+        + comparisons
+        + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}"
+    )
 
 
 if __name__ == "__main__":

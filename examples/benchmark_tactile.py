@@ -65,31 +65,58 @@ class Tier:
 
 
 TIERS = {
-    "smoke": Tier(episodes=3, steps=4, batch_size=4, widths=(32, 64), lr=1e-3, warmup=1, eval_episodes=2,
-                  episode_length=30, num_workers=0, latency_ticks=16),
-    "cpu": Tier(episodes=150, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200,
-                eval_episodes=50),
+    "smoke": Tier(
+        episodes=3,
+        steps=4,
+        batch_size=4,
+        widths=(32, 64),
+        lr=1e-3,
+        warmup=1,
+        eval_episodes=2,
+        episode_length=30,
+        num_workers=0,
+        latency_ticks=16,
+    ),
+    "cpu": Tier(episodes=150, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=50),
 }
 
 
 def train_args(tier: Tier, data: Path, out: Path) -> list[str]:
     widths = "[" + ",".join(map(str, tier.widths)) + "]"
     return [
-        "--policy.type=tdp", f"--policy.down_dims={widths}", f"--policy.optimizer_lr={tier.lr}",
-        f"--policy.scheduler_warmup_steps={tier.warmup}", "--policy.device=cpu", "--policy.push_to_hub=false",
-        "--dataset.repo_id=local/tactile_grasp_state", f"--dataset.root={data}", f"--steps={tier.steps}",
-        f"--batch_size={tier.batch_size}", f"--num_workers={tier.num_workers}", f"--save_freq={tier.steps}",
-        f"--log_freq={max(1, tier.steps // 20)}", "--seed=1000", f"--output_dir={out}",
+        "--policy.type=tdp",
+        f"--policy.down_dims={widths}",
+        f"--policy.optimizer_lr={tier.lr}",
+        f"--policy.scheduler_warmup_steps={tier.warmup}",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--dataset.repo_id=local/tactile_grasp_state",
+        f"--dataset.root={data}",
+        f"--steps={tier.steps}",
+        f"--batch_size={tier.batch_size}",
+        f"--num_workers={tier.num_workers}",
+        f"--save_freq={tier.steps}",
+        f"--log_freq={max(1, tier.steps // 20)}",
+        "--seed=1000",
+        f"--output_dir={out}",
     ]
 
 
 def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
     cmd = [
-        str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", *overrides, "--env.type=tactile_grasp",
-        f"--env.disturbance={str(disturbed).lower()}", f"--env.episode_length={tier.episode_length}",
-        f"--eval.n_episodes={tier.eval_episodes}", f"--eval.batch_size={tier.eval_episodes}",
-        "--eval.use_async_envs=false", "--eval.recording=true", "--policy.device=cpu",
-        f"--seed={EVAL_SEED}", f"--output_dir={out}",
+        str(BIN / "lerobot-eval"),
+        f"--policy.path={checkpoint}",
+        *overrides,
+        "--env.type=tactile_grasp",
+        f"--env.disturbance={str(disturbed).lower()}",
+        f"--env.episode_length={tier.episode_length}",
+        f"--eval.n_episodes={tier.eval_episodes}",
+        f"--eval.batch_size={tier.eval_episodes}",
+        "--eval.use_async_envs=false",
+        "--eval.recording=true",
+        "--policy.device=cpu",
+        f"--seed={EVAL_SEED}",
+        f"--output_dir={out}",
     ]
     return eval_scores(cmd, out, tier.eval_episodes)
 
@@ -107,9 +134,19 @@ def main() -> None:
 
     data = work / "data"
     if not (data / "meta" / "collection.json").exists():
-        run_cli([str(BIN / "lerobot-tdp-collect"), "--task=tactile_grasp", "--obs_type=state",
-                 f"--num_episodes={tier.episodes}", "--seed=0", f"--root={data}", "--num_workers=2",
-                 "--overwrite=true"], work / "collect.log")
+        run_cli(
+            [
+                str(BIN / "lerobot-tdp-collect"),
+                "--task=tactile_grasp",
+                "--obs_type=state",
+                f"--num_episodes={tier.episodes}",
+                "--seed=0",
+                f"--root={data}",
+                "--num_workers=2",
+                "--overwrite=true",
+            ],
+            work / "collect.log",
+        )
     collection = json.loads((data / "meta" / "collection.json").read_text())
 
     runs = {}
@@ -122,9 +159,12 @@ def main() -> None:
             _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(tier, data, out), *extra], log_path)
             (work / "train" / f"{name}.peak_mb").write_text(f"{peak:.0f}")
         print(f"[{time.time() - start:6.0f}s] trained {name}", flush=True)
-        runs[name] = {"checkpoint": checkpoint, "train_samples_per_s": train_samples_per_s(log_path.read_text()),
-                      "train_peak_memory_mb": float((work / "train" / f"{name}.peak_mb").read_text()),
-                      "lerobot_train_overrides": extra}
+        runs[name] = {
+            "checkpoint": checkpoint,
+            "train_samples_per_s": train_samples_per_s(log_path.read_text()),
+            "train_peak_memory_mb": float((work / "train" / f"{name}.peak_mb").read_text()),
+            "lerobot_train_overrides": extra,
+        }
 
     policies = {}
     for name, (run_name, overrides) in POLICIES.items():
@@ -146,10 +186,18 @@ def main() -> None:
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores",
         "date": time.strftime("%Y-%m-%d"),
-        "dataset": {"task": "tactile_grasp", "obs_type": "state", "episodes": tier.episodes,
-                    "expert_attempts": collection["attempts"], "seed": 0},
-        "budget": {**asdict(tier), "matched": "same dataset, steps, batch, seed, LR schedule and widths; the only "
-                   "difference is observation.tactile removed from the inputs of the tdp_no_tactile run"},
+        "dataset": {
+            "task": "tactile_grasp",
+            "obs_type": "state",
+            "episodes": tier.episodes,
+            "expert_attempts": collection["attempts"],
+            "seed": 0,
+        },
+        "budget": {
+            **asdict(tier),
+            "matched": "same dataset, steps, batch, seed, LR schedule and widths; the only "
+            "difference is observation.tactile removed from the inputs of the tdp_no_tactile run",
+        },
         "eval": {"seed": EVAL_SEED, "episodes": tier.eval_episodes},
         "policies": policies,
         "wall_clock_min": (time.time() - start) / 60,

@@ -56,8 +56,11 @@ def plot_scores(results_path: Path, out: Path) -> Path:
 def _latency_series(results: dict) -> dict[str, list[float]]:
     """Per-tick ms by policy, from a benchmark results file or from benchmark_latency.py's output."""
     if "policies" in results:
-        return {name: e["latency_ms"]["ticks_ms"] for name, e in results["policies"].items()
-                if e.get("latency_ms", {}).get("ticks_ms")}
+        return {
+            name: e["latency_ms"]["ticks_ms"]
+            for name, e in results["policies"].items()
+            if e.get("latency_ms", {}).get("ticks_ms")
+        }
     widths, rows = next(iter(results["configs"].items()))  # benchmark_latency.py: first width set
     return {f"{name} [{widths}]": r["ticks_ms"] for name, r in rows.items() if r.get("ticks_ms")}
 
@@ -79,8 +82,9 @@ def plot_latency(results_path: Path, out: Path, policies: list[str] | None = Non
             continue
         ticks = np.asarray(ticks)
         bins = np.logspace(np.log10(max(ticks.min(), 0.05)), np.log10(ticks.max() * 1.05), 40)
-        ax.hist(ticks, bins=bins, histtype="step", linewidth=1.5,
-                label=f"{name} (p99 {np.percentile(ticks, 99):.1f} ms)")
+        ax.hist(
+            ticks, bins=bins, histtype="step", linewidth=1.5, label=f"{name} (p99 {np.percentile(ticks, 99):.1f} ms)"
+        )
         plotted += 1
     if not plotted:
         raise ValueError(f"{results_path} holds no per-tick latencies (latency_ms.ticks_ms); rerun the benchmark.")
@@ -156,15 +160,17 @@ def plot_tube(checkpoint: Path, dataset_root: Path, episode: int, chunk: int, ou
     dims = dims or list(range(streamed.shape[1]))
     fig, axes = plt.subplots(1, len(dims), figsize=(3.4 * len(dims), 3.2), squeeze=False)
     for ax, d in zip(axes[0], dims, strict=True):
-        ax.fill_between(ticks, demo[:, d] - sigma[:, d], demo[:, d] + sigma[:, d], color="#4c72b0", alpha=0.2,
-                        label="tube ξ ± σ(τ)")
+        ax.fill_between(
+            ticks, demo[:, d] - sigma[:, d], demo[:, d] + sigma[:, d], color="#4c72b0", alpha=0.2, label="tube ξ ± σ(τ)"
+        )
         ax.plot(ticks, demo[:, d], "o-", color="#4c72b0", label="demonstration ξ")
         ax.plot(ticks, streamed[:, d], "s-", color="#c44e52", label="TDP (DDIM init, then streamed)")
         ax.set_xlabel("control tick")
         ax.set_title(f"action[{d}]: {names[d]}", fontsize=9)
     axes[0][0].legend(fontsize=7)
-    fig.suptitle(f"One chunk (ticks {ticks[0]}–{ticks[-1]}) of demo episode {episode}, observations replayed",
-                 fontsize=9)
+    fig.suptitle(
+        f"One chunk (ticks {ticks[0]}–{ticks[-1]}) of demo episode {episode}, observations replayed", fontsize=9
+    )
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -187,8 +193,11 @@ def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | No
     first = chunk * n
     if kick_offset is not None and not 0 < kick_offset < n:
         raise ValueError(f"kick_offset must be in [1, n_action_steps - 1 = {n - 1}], got {kick_offset}.")
-    schedule = (KickSchedule(num_kicks=1, first_step=first + kick_offset, last_step=first + kick_offset)
-                if kick_offset is not None else KickSchedule(num_kicks=0))
+    schedule = (
+        KickSchedule(num_kicks=1, first_step=first + kick_offset, last_step=first + kick_offset)
+        if kick_offset is not None
+        else KickSchedule(num_kicks=0)
+    )
     env = PushTKickWrapper(make_pusht_env("state"), schedule)
     obs, _ = env.reset(seed=seed)
     torch.manual_seed(seed)
@@ -230,18 +239,28 @@ def plot_rollout(checkpoint: Path, seed: int, chunk: int, kick_offset: int, out:
     ticks, kicked, nominal, sigma, kick = rollout_chunk(checkpoint, seed, chunk, kick_offset)
     _, calm, calm_nominal, _, _ = rollout_chunk(checkpoint, seed, chunk, None)
     if kick is None:
-        raise ValueError(f"seed {seed}: no kick could be placed at tick {ticks[0] + kick_offset} (block near the agent "
-                         "or the edge); choose another seed or offset.")
+        raise ValueError(
+            f"seed {seed}: no kick could be placed at tick {ticks[0] + kick_offset} (block near the agent "
+            "or the edge); choose another seed or offset."
+        )
     if not np.allclose(nominal, calm_nominal, atol=1e-3):
         raise RuntimeError("the two rollouts diverged before the kick; the figure needs a deterministic policy.")
     deviation = np.linalg.norm(kicked - calm, axis=1)
-    print(f"kick during tick {kick['step']}'s env step: displacement {[f'{x:.1f}' for x in kick['displacement']]} px, "
-          f"rotation {kick['rotation']:.2f} rad; |kicked - unkicked| action per tick (px): "
-          f"{[f'{x:.1f}' for x in deviation]}")
+    print(
+        f"kick during tick {kick['step']}'s env step: displacement {[f'{x:.1f}' for x in kick['displacement']]} px, "
+        f"rotation {kick['rotation']:.2f} rad; |kicked - unkicked| action per tick (px): "
+        f"{[f'{x:.1f}' for x in deviation]}"
+    )
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     for d, ax in enumerate(axes[:2]):
-        ax.fill_between(ticks, nominal[:, d] - sigma[:, d], nominal[:, d] + sigma[:, d], color="#4c72b0", alpha=0.2,
-                        label="tube around the nominal chunk")
+        ax.fill_between(
+            ticks,
+            nominal[:, d] - sigma[:, d],
+            nominal[:, d] + sigma[:, d],
+            color="#4c72b0",
+            alpha=0.2,
+            label="tube around the nominal chunk",
+        )
         ax.plot(ticks, nominal[:, d], "o-", color="#4c72b0", label="nominal chunk (chunk-start obs.)")
         ax.plot(ticks, calm[:, d], "^--", color="#55a868", label="TDP streamed, no kick")
         ax.plot(ticks, kicked[:, d], "s-", color="#c44e52", label="TDP streamed, block kicked")
@@ -253,9 +272,12 @@ def plot_rollout(checkpoint: Path, seed: int, chunk: int, kick_offset: int, out:
     axes[2].axvline(kick["step"] + 0.5, color="k", linestyle=":")
     axes[2].set_xlabel("control tick")
     axes[2].set_title("|kicked − unkicked| streamed action (px)", fontsize=9)
-    fig.suptitle(f"Closed-loop Push-T rollout, seed {seed}, chunk {chunk}: block kicked by "
-                 f"{np.linalg.norm(kick['displacement']):.0f} px / {kick['rotation']:.2f} rad after tick {kick['step']}'s action",
-                 fontsize=9)
+    fig.suptitle(
+        f"Closed-loop Push-T rollout, seed {seed}, chunk {chunk}: block kicked by "
+        f"{np.linalg.norm(kick['displacement']):.0f} px / {kick['rotation']:.2f} rad "
+        f"after tick {kick['step']}'s action",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -288,8 +310,11 @@ def main() -> None:
     if args.figure == "scores":
         out = plot_scores(args.results, args.out or args.results.with_name(args.results.stem + "_scores.png"))
     elif args.figure == "latency":
-        out = plot_latency(args.results, args.out or args.results.with_name(args.results.stem + "_latency.png"),
-                           args.policies.split(",") if args.policies else None)
+        out = plot_latency(
+            args.results,
+            args.out or args.results.with_name(args.results.stem + "_latency.png"),
+            args.policies.split(",") if args.policies else None,
+        )
     elif args.figure == "rollout":
         out = plot_rollout(args.checkpoint, args.seed, args.chunk, args.kick_offset, args.out)
     else:

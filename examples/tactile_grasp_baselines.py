@@ -27,7 +27,7 @@ BLIND_FORCES = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0)
 def run_episode(env: TactileGraspEnv, controller, seed: int) -> dict:
     env.reset(seed=seed)
     controller.reset(seed)
-    for step in range(1, 301):
+    for step in range(1, 301):  # noqa: B007  (the episode length, used after the loop)
         _, _, terminated, truncated, info = env.step(controller.act(env))
         if terminated or truncated:
             break
@@ -41,7 +41,7 @@ def rates(env: TactileGraspEnv, controller, seeds: range) -> dict:
         "success": float(np.mean([e["success"] for e in episodes])),
         "crushed": float(np.mean([e["crushed"] for e in episodes])),
         "mean_steps_success": float(np.mean(ok)) if ok else None,
-        "failed_seeds": [s for s, e in zip(seeds, episodes) if not e["success"]],
+        "failed_seeds": [s for s, e in zip(seeds, episodes, strict=True) if not e["success"]],
     }
 
 
@@ -80,8 +80,10 @@ def main():
             "cameras": steps_per_second("pixels_agent_pos", args.speed_steps // 5),
         },
     }
-    print(f"env steps/s: {results['env_steps_per_s']['state']:.0f} without cameras, "
-          f"{results['env_steps_per_s']['cameras']:.0f} with two 96x96 cameras")
+    print(
+        f"env steps/s: {results['env_steps_per_s']['state']:.0f} without cameras, "
+        f"{results['env_steps_per_s']['cameras']:.0f} with two 96x96 cameras"
+    )
     for mode, disturbance in (("clean", False), ("disturbed", True)):
         env = TactileGraspEnv(disturbance=disturbance, render_mode=None)
         table = {"expert": rates(env, TactileGraspExpert(), seeds)}
@@ -89,8 +91,10 @@ def main():
             table[f"fixed_{force:g}N"] = rates(env, FixedForceGrasp(force), seeds)
         results[mode] = table
         for name, r in table.items():
-            print(f"{mode:9s} {name:10s} success {r['success']:6.1%}  crushed {r['crushed']:6.1%}  "
-                  f"mean steps {r['mean_steps_success'] or float('nan'):6.1f}")
+            print(
+                f"{mode:9s} {name:10s} success {r['success']:6.1%}  crushed {r['crushed']:6.1%}  "
+                f"mean steps {r['mean_steps_success'] or float('nan'):6.1f}"
+            )
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(results, indent=1))
     print(f"wrote {args.output}")

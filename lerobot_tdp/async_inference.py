@@ -28,8 +28,9 @@ import torch
 POLICY_TYPE = "tdp"
 
 
-def raw_observation_with_vectors(raw_observation: dict, lerobot_features: dict, policy_image_features: dict,
-                                 convert=None) -> dict:
+def raw_observation_with_vectors(
+    raw_observation: dict, lerobot_features: dict, policy_image_features: dict, convert=None
+) -> dict:
     """LeRobot's ``raw_observation_to_observation`` (state and images), plus every other ``observation.*``
     vector: taken from the raw observation under its own key, or built from the feature's ``names``. Each
     becomes a float32 tensor with a batch dimension, (1, D)."""
@@ -41,8 +42,13 @@ def raw_observation_with_vectors(raw_observation: dict, lerobot_features: dict, 
             observation[key] = _batched_vector(key, value)
     for key, ft in lerobot_features.items():
         names = ft.get("names")
-        if (key in observation or not key.startswith("observation.") or ft.get("dtype") != "float32"
-                or not isinstance(names, list) or not all(n in raw_observation for n in names)):
+        if (
+            key in observation
+            or not key.startswith("observation.")
+            or ft.get("dtype") != "float32"
+            or not isinstance(names, list)
+            or not all(n in raw_observation for n in names)
+        ):
             continue
         observation[key] = _batched_vector(key, [raw_observation[n] for n in names])
     return observation

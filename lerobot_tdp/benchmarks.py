@@ -47,8 +47,9 @@ def eval_scores(eval_cmd: list[str], out: Path, n_episodes: int) -> dict[str, fl
 
 
 # ---- latency ---------------------------------------------------------------------------------------------
-def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0,
-                   grad_mode=torch.inference_mode):
+def tick_latencies(
+    policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0, grad_mode=torch.inference_mode
+):
     """Seconds per ``select_action`` call (batch 1, random normalised inputs, under ``grad_mode``, as
     lerobot-eval calls it) and whether each measured tick was a chunk boundary (every ``n_action_steps``
     ticks from the episode start)."""
@@ -70,12 +71,17 @@ def tick_latencies(policy, input_shapes: dict[str, tuple], ticks: int, warmup: i
 
 def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
     ms = np.asarray(seconds) * 1e3
-    return {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-            "max": float(ms.max())}
+    return {
+        "mean": float(ms.mean()),
+        "p50": float(np.percentile(ms, 50)),
+        "p99": float(np.percentile(ms, 99)),
+        "max": float(ms.max()),
+    }
 
 
-def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], input_shapes: dict[str, tuple],
-                            ticks: int) -> dict[str, float]:
+def checkpoint_tick_latency(
+    checkpoint: Path, overrides: list[str], input_shapes: dict[str, tuple], ticks: int
+) -> dict[str, float]:
     """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU), with the same
     ``--policy.*`` overrides lerobot-eval got, plus every tick's ms under ``ticks_ms`` (for histograms).
     Inputs the policy does not use are ignored by it."""
@@ -106,7 +112,9 @@ def episode_lengths_from_recording(recording_dir: Path, num_episodes: int, batch
     for index in range(num_episodes):
         batch, env = divmod(index, batch_size)
         if batch >= len(per_env[env]):
-            raise ValueError(f"Recording {roots[env]} has {len(per_env[env])} episodes, episode {index} needs {batch + 1}.")
+            raise ValueError(
+                f"Recording {roots[env]} has {len(per_env[env])} episodes, episode {index} needs {batch + 1}."
+            )
         lengths.append(per_env[env][batch])
     return lengths
 
@@ -134,12 +142,17 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
             raise ValueError(f"{len(lengths)} episode lengths for {len(successes)} evaluated episodes.")
         won = [n for n, s in zip(lengths, successes, strict=True) if s]
         steps = float(np.mean(won)) if won else float("nan")
-    return {"pc_success": float(overall["pc_success"]), "avg_max_reward": float(overall["avg_max_reward"]),
-            "mean_steps_success": steps, "episodes": {"success": successes, "max_reward": max_rewards}}
+    return {
+        "pc_success": float(overall["pc_success"]),
+        "avg_max_reward": float(overall["avg_max_reward"]),
+        "mean_steps_success": steps,
+        "episodes": {"success": successes, "max_reward": max_rewards},
+    }
 
 
-def paired_difference(results: dict, a: str, b: str, condition: str, metric: str = "success",
-                      num_resamples: int = 10_000, seed: int = 0) -> dict[str, float]:
+def paired_difference(
+    results: dict, a: str, b: str, condition: str, metric: str = "success", num_resamples: int = 10_000, seed: int = 0
+) -> dict[str, float]:
     """Mean per-episode difference a − b on the same seeds (``success`` in points of %, or ``max_reward``),
     with a 95 % paired-bootstrap interval: the seeds are resampled, each keeping both policies' outcomes.
 
@@ -149,8 +162,10 @@ def paired_difference(results: dict, a: str, b: str, condition: str, metric: str
     for name in (a, b):
         episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
         if episodes is None:
-            raise ValueError(f"results['policies']['{name}']['{condition}'] has no per-episode outcomes "
-                             "('episodes'); rerun the benchmark.")
+            raise ValueError(
+                f"results['policies']['{name}']['{condition}'] has no per-episode outcomes "
+                "('episodes'); rerun the benchmark."
+            )
         if metric not in episodes:
             raise ValueError(f"unknown metric {metric!r}; expected one of {sorted(episodes)}.")
         outcomes.append(np.asarray(episodes[metric], dtype=float))
@@ -159,21 +174,28 @@ def paired_difference(results: dict, a: str, b: str, condition: str, metric: str
     scale = 100.0 if metric == "success" else 1.0
     d = (outcomes[0] - outcomes[1]) * scale  # (n,)
     resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)
-    return {"mean": float(d.mean()), "ci95_low": float(np.percentile(resampled, 2.5)),
-            "ci95_high": float(np.percentile(resampled, 97.5))}
+    return {
+        "mean": float(d.mean()),
+        "ci95_low": float(np.percentile(resampled, 2.5)),
+        "ci95_high": float(np.percentile(resampled, 97.5)),
+    }
 
 
 def comparisons_table(results: dict, pairs: list[tuple[str, str, str]]) -> str:
     """Markdown rows of ``paired_difference`` for (a, b, condition) triples whose policies are in ``results``."""
-    lines = ["| comparison (same seeds) | condition | success a − b (points, 95 % CI) | avg max reward a − b (95 % CI) |",
-             "|---|---|---|---|"]
+    lines = [
+        "| comparison (same seeds) | condition | success a − b (points, 95 % CI) | avg max reward a − b (95 % CI) |",
+        "|---|---|---|---|",
+    ]
     for a, b, condition in pairs:
         if a not in results["policies"] or b not in results["policies"]:
             continue
         s = paired_difference(results, a, b, condition, "success")
         r = paired_difference(results, a, b, condition, "max_reward")
-        lines.append(f"| {a} − {b} | {condition} | {s['mean']:+.0f} ({s['ci95_low']:+.0f} … {s['ci95_high']:+.0f}) "
-                     f"| {r['mean']:+.3f} ({r['ci95_low']:+.3f} … {r['ci95_high']:+.3f}) |")
+        lines.append(
+            f"| {a} − {b} | {condition} | {s['mean']:+.0f} ({s['ci95_low']:+.0f} … {s['ci95_high']:+.0f}) "
+            f"| {r['mean']:+.3f} ({r['ci95_low']:+.3f} … {r['ci95_high']:+.3f}) |"
+        )
     return "\n".join(lines)
 
 
@@ -189,8 +211,14 @@ def train_samples_per_s(train_log: str) -> float:
 # ---- results schema -----------------------------------------------------------------------------------------
 def validate_results(results: dict) -> None:
     """Raise ValueError naming the first missing or mistyped entry of a benchmark results dict."""
-    for key, kind in (("command", str), ("machine", str), ("date", str), ("dataset", dict), ("budget", dict),
-                      ("policies", dict)):
+    for key, kind in (
+        ("command", str),
+        ("machine", str),
+        ("date", str),
+        ("dataset", dict),
+        ("budget", dict),
+        ("policies", dict),
+    ):
         if not isinstance(results.get(key), kind):
             raise ValueError(f"results['{key}'] must be a {kind.__name__}, got {type(results.get(key)).__name__}.")
     if not results["policies"]:
@@ -224,7 +252,8 @@ def markdown_table(results: dict) -> str:
         lines.append(
             f"| {name} | {fmt(c['pc_success'])} | {fmt(c['avg_max_reward'], 3)} | {fmt(c['mean_steps_success'])} "
             f"| {fmt(d['pc_success'])} | {fmt(d['avg_max_reward'], 3)} "
-            f"| {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} | {fmt(e['train_samples_per_s'], 0)} |"
+            f"| {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} "
+            f"| {fmt(e['train_samples_per_s'], 0)} |"
         )
     return "\n".join(lines)
 

@@ -140,8 +140,15 @@ def collect(cfg: CollectConfig) -> Path:
     try:
         for record in attempts_in_seed_order(cfg):
             keep = record.success or cfg.keep_failed
-            log.append({"seed": record.seed, "success": record.success, "saved": keep, "length": record.length,
-                        "perturbed_ticks": record.perturbed_ticks})
+            log.append(
+                {
+                    "seed": record.seed,
+                    "success": record.success,
+                    "saved": keep,
+                    "length": record.length,
+                    "perturbed_ticks": record.perturbed_ticks,
+                }
+            )
             if keep:
                 for frame in record.frames:
                     dataset.add_frame({**frame, "task": task.description})
@@ -155,8 +162,10 @@ def collect(cfg: CollectConfig) -> Path:
     except BaseException:
         bar.close()
         shutil.rmtree(staging, ignore_errors=True)
-        print(f"Collection stopped after {len(log)} attempts ({saved} saved); nothing was written to {root}.",
-              file=sys.stderr)
+        print(
+            f"Collection stopped after {len(log)} attempts ({saved} saved); nothing was written to {root}.",
+            file=sys.stderr,
+        )
         raise
     bar.close()
     if saved < cfg.num_episodes:
@@ -165,8 +174,14 @@ def collect(cfg: CollectConfig) -> Path:
             f"Only {saved} of {cfg.num_episodes} episodes succeeded in --max_attempts={cfg.max_attempts} attempts; "
             f"nothing was written to {root}."
         )
-    summary = {"task": task.name, "obs_type": cfg.obs_type, "seed": cfg.seed, "attempts": len(log),
-               "perturbation": asdict(cfg.perturbation), "episodes": log}
+    summary = {
+        "task": task.name,
+        "obs_type": cfg.obs_type,
+        "seed": cfg.seed,
+        "attempts": len(log),
+        "perturbation": asdict(cfg.perturbation),
+        "episodes": log,
+    }
     (staging / COLLECTION_FILE).write_text(json.dumps(summary, indent=1))
     if root.exists():
         shutil.rmtree(root)

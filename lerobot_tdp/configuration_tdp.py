@@ -251,15 +251,17 @@ class TDPConfig(PreTrainedConfig):
         if self.tactile_encoder not in TACTILE_ENCODERS:
             raise TDPConfigError(f"`tactile_encoder` must be one of {TACTILE_ENCODERS}, got {self.tactile_encoder!r}.")
         if self.tactile_layout is not None and (
-            len(self.tactile_layout) != 4 or any(isinstance(d, bool) or not isinstance(d, int) or d < 1
-                                                 for d in self.tactile_layout)
+            len(self.tactile_layout) != 4
+            or any(isinstance(d, bool) or not isinstance(d, int) or d < 1 for d in self.tactile_layout)
         ):
             raise TDPConfigError(
                 f"`tactile_layout` must be None or four positive integers (pads, channels, rows, cols), "
                 f"got {self.tactile_layout}."
             )
         if not 0.0 <= self.normalization_range_floor < 1.0:
-            raise TDPConfigError(f"`normalization_range_floor` must be in [0, 1), got {self.normalization_range_floor}.")
+            raise TDPConfigError(
+                f"`normalization_range_floor` must be in [0, 1), got {self.normalization_range_floor}."
+            )
         if not self.signed_log_scale > 0:
             raise TDPConfigError(f"`signed_log_scale` must be > 0, got {self.signed_log_scale}.")
         if self.inference_mode not in INFERENCE_MODES:
@@ -269,9 +271,15 @@ class TDPConfig(PreTrainedConfig):
                 f"`down_dims` must be a non-empty list of positive widths divisible by n_groups={self.n_groups}, "
                 f"got {tuple(self.down_dims)}."
             )
-        for name in ("diffusion_step_embed_dim", "tau_embed_dim", "spatial_softmax_num_keypoints",
-                     "tactile_mlp_hidden_dim", "tactile_feature_dim", "tactile_pca_components",
-                     "tactile_pca_fit_frames"):
+        for name in (
+            "diffusion_step_embed_dim",
+            "tau_embed_dim",
+            "spatial_softmax_num_keypoints",
+            "tactile_mlp_hidden_dim",
+            "tactile_feature_dim",
+            "tactile_pca_components",
+            "tactile_pca_fit_frames",
+        ):
             _check_int(self, name, minimum=1)
         if not self.vision_backbone.startswith("resnet"):
             raise TDPConfigError(f"`vision_backbone` must be a torchvision ResNet, got {self.vision_backbone!r}.")
@@ -330,7 +338,9 @@ class TDPConfig(PreTrainedConfig):
         if self.tactile_keys is not None:
             missing = [k for k in self.tactile_keys if k not in self.input_features]
             if missing:
-                raise ValueError(f"`tactile_keys` {missing} are not among the input features {list(self.input_features)}.")
+                raise ValueError(
+                    f"`tactile_keys` {missing} are not among the input features {list(self.input_features)}."
+                )
         for key, ft in self.input_features.items():
             if ft.type is FeatureType.VISUAL:
                 if len(ft.shape) != 3:
@@ -341,7 +351,8 @@ class TDPConfig(PreTrainedConfig):
             for key, ft in self.camera_features.items():
                 if self.crop_shape[0] > ft.shape[1] or self.crop_shape[1] > ft.shape[2]:
                     raise ValueError(
-                        f"`crop_shape` {tuple(self.crop_shape)} must fit inside camera '{key}' of shape {tuple(ft.shape)}."
+                        f"`crop_shape` {tuple(self.crop_shape)} must fit inside camera '{key}' "
+                        f"of shape {tuple(ft.shape)}."
                     )
         for key, dims in self.signed_log_features.items():
             features = {**self.input_features, **self.output_features}
@@ -351,7 +362,8 @@ class TDPConfig(PreTrainedConfig):
             bad = [d for d in dims if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d < size]
             if size == 0 or bad or not dims:
                 raise ValueError(
-                    f"`signed_log_features['{key}']` must list dimensions in [0, {size}) of a vector feature, got {dims}."
+                    f"`signed_log_features['{key}']` must list dimensions in [0, {size}) of a vector feature, "
+                    f"got {dims}."
                 )
         vector_tactile = {k: ft for k, ft in self.tactile_features.items() if len(ft.shape) == 1}
         if vector_tactile and self.tactile_encoder == "conv" and self.tactile_layout is None:

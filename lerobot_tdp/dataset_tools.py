@@ -12,12 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
+
 def tactile_feature(layout: tuple[int, int, int, int], channels: list[str]) -> dict:
     """The dataset feature of a flat tactile vector, as lerobot-tdp-collect writes it: its (pads, channels,
     rows, cols) layout and channel names go under the feature's ``info`` (``names`` stays None, as for
     ``observation.environment_state``); ``layout_from_feature`` reads them back."""
-    return {"dtype": "float32", "shape": (math.prod(layout),), "names": None,
-            "info": {"tactile_layout": list(layout), "tactile_channels": list(channels)}}
+    return {
+        "dtype": "float32",
+        "shape": (math.prod(layout),),
+        "names": None,
+        "info": {"tactile_layout": list(layout), "tactile_channels": list(channels)},
+    }
 
 
 def layout_from_feature(feature: dict) -> tuple[int, int, int, int] | None:
@@ -51,8 +56,9 @@ def feature_frames(root: str | Path, key: str, max_frames: int | None = None) ->
     return frames
 
 
-def tactile_as_environment_state(root: str | Path, output_root: str | Path, tactile_key: str = "observation.tactile",
-                                 overwrite: bool = False) -> Path:
+def tactile_as_environment_state(
+    root: str | Path, output_root: str | Path, tactile_key: str = "observation.tactile", overwrite: bool = False
+) -> Path:
     """Copy the dataset at ``root`` to ``output_root`` with ``tactile_key`` moved to
     ``observation.environment_state``, the one low-dimensional input besides the robot state that LeRobot's
     Diffusion Policy reads: "DP given touch". Its statistics are pooled per channel (over pads and taxels, when
@@ -79,21 +85,36 @@ def tactile_as_environment_state(root: str | Path, output_root: str | Path, tact
     info = dict(features[tactile_key])
     layout = layout_from_feature(info) or (1, 1, 1, int(np.prod(info["shape"])))
     values = feature_frames(root, tactile_key)  # (N, D), in the order modify_features copies the data
-    converted = modify_features(source, add_features={env_key: (values, info)}, remove_features=[tactile_key],
-                                output_dir=output_root, repo_id=f"local/{output_root.name}")
-    stats = {k: {s: np.asarray(v) for s, v in entry.items()} for k, entry in source.meta.stats.items()
-             if k != tactile_key}
+    converted = modify_features(
+        source,
+        add_features={env_key: (values, info)},
+        remove_features=[tactile_key],
+        output_dir=output_root,
+        repo_id=f"local/{output_root.name}",
+    )
+    stats = {
+        k: {s: np.asarray(v) for s, v in entry.items()} for k, entry in source.meta.stats.items() if k != tactile_key
+    }
     from lerobot.configs import NormalizationMode
 
-    pooled = pool_per_channel({s: np.asarray(v, dtype=np.float64) for s, v in source.meta.stats[tactile_key].items()},
-                              layout)
+    pooled = pool_per_channel(
+        {s: np.asarray(v, dtype=np.float64) for s, v in source.meta.stats[tactile_key].items()}, layout
+    )
     for mode in (NormalizationMode.MIN_MAX, NormalizationMode.QUANTILES, NormalizationMode.MEAN_STD):
         floor_spread(pooled, mode, 0.05)
     stats[env_key] = pooled
     write_stats(stats, output_root)
-    (output_root / "meta" / "conversion.json").write_text(json.dumps(
-        {"source": str(root), "moved": {tactile_key: env_key}, "layout": list(layout),
-         "stats": "pooled per channel and floored as TDP normalises tactile vectors"}, indent=1))
+    (output_root / "meta" / "conversion.json").write_text(
+        json.dumps(
+            {
+                "source": str(root),
+                "moved": {tactile_key: env_key},
+                "layout": list(layout),
+                "stats": "pooled per channel and floored as TDP normalises tactile vectors",
+            },
+            indent=1,
+        )
+    )
     return Path(converted.root)
 
 

@@ -1,9 +1,9 @@
 """Optional dependencies: the core install brings the policy; the tasks' simulators are extras.
 
-    pip install lerobot_policy_tdp            # the tdp policy, its processors and encoders
-    pip install "lerobot_policy_tdp[pusht]"   # + gym-pusht, pymunk, shapely: Push-T, its expert and kicks
-    pip install "lerobot_policy_tdp[tactile]" # + mujoco: the tactile grasp task
-    pip install "lerobot_policy_tdp[sim]"     # both
+pip install lerobot_policy_tdp            # the tdp policy, its processors and encoders
+pip install "lerobot_policy_tdp[pusht]"   # + gym-pusht, pymunk, shapely: Push-T, its expert and kicks
+pip install "lerobot_policy_tdp[tactile]" # + mujoco: the tactile grasp task
+pip install "lerobot_policy_tdp[sim]"     # both
 """
 
 from __future__ import annotations

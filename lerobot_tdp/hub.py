@@ -10,13 +10,31 @@ from lerobot.policies.pretrained import _build_card_context
 
 CARD_TAGS = ("lerobot", "tdp", "robotics", "diffusion-policy", "tube-diffusion-policy")
 TDP_CARD_FIELDS = (
-    "n_obs_steps", "horizon", "n_action_steps", "num_inference_steps", "num_train_timesteps", "beta_schedule",
-    "k", "sigma0", "stream_loss_weight", "stream_substeps", "inference_mode", "down_dims", "use_ema",
+    "n_obs_steps",
+    "horizon",
+    "n_action_steps",
+    "num_inference_steps",
+    "num_train_timesteps",
+    "beta_schedule",
+    "k",
+    "sigma0",
+    "stream_loss_weight",
+    "stream_substeps",
+    "inference_mode",
+    "down_dims",
+    "use_ema",
 )
 
 
-def build_model_card(config, dataset_repo_id: str | None, license: str | None = None, tags=None, cfg=None,
-                     dataset_meta=None, eval_results: dict | None = None) -> ModelCard:
+def build_model_card(
+    config,
+    dataset_repo_id: str | None,
+    license: str | None = None,
+    tags=None,
+    cfg=None,
+    dataset_meta=None,
+    eval_results: dict | None = None,
+) -> ModelCard:
     """A card saying what TDP is (with the paper), how this checkpoint was trained (dataset, policy and
     training settings), how to evaluate it, and ``eval_results`` (lerobot-eval's ``overall`` dict) when given.
     Rendered offline: unlike LeRobot's default it does not call the Hub's card validator."""

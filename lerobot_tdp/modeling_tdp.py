@@ -67,14 +67,23 @@ class TDPModel(nn.Module):
         return self.encoder(obs_history)
 
     # ---- chunk-boundary initialisation -----------------------------------------------------------------
-    def generate(self, cond: Tensor, noise: Tensor | None = None, generator: torch.Generator | None = None,
-                 previous: Tensor | None = None) -> Tensor:
+    def generate(
+        self,
+        cond: Tensor,
+        noise: Tensor | None = None,
+        generator: torch.Generator | None = None,
+        previous: Tensor | None = None,
+    ) -> Tensor:
         """The action (B, A) at a chunk boundary, normalised, by ``config.boundary_init``: "noise" samples
         N(0, I) → ``num_inference_steps`` of the sampler; "warm_start" re-noises ``previous`` (the streamed
         action) and denoises it; "one_step" maps N(0, I) in one call. Without ``previous`` (an episode's
         first tick) "warm_start" falls back to "noise"."""
-        noise = noise if noise is not None else torch.randn(
-            (cond.shape[0], self.action_dim), device=cond.device, dtype=cond.dtype, generator=generator
+        noise = (
+            noise
+            if noise is not None
+            else torch.randn(
+                (cond.shape[0], self.action_dim), device=cond.device, dtype=cond.dtype, generator=generator
+            )
         )  # (B, A)
         init = self.config.boundary_init
         if init == "one_step":
@@ -83,15 +92,17 @@ class TDPModel(nn.Module):
             return self.warm_start(previous, cond, noise, self.config.warm_start_strength, generator)
         return self.sample(cond, noise, generator)
 
-    def sample(self, cond: Tensor, noise: Tensor, generator: torch.Generator | None = None,
-               num_steps: int | None = None) -> Tensor:
+    def sample(
+        self, cond: Tensor, noise: Tensor, generator: torch.Generator | None = None, num_steps: int | None = None
+    ) -> Tensor:
         """``num_steps`` (default ``num_inference_steps``) steps of the boundary sampler from ``noise`` (B, A)."""
         num_steps = num_steps or self.config.num_inference_steps
         self.sampler.set_timesteps(num_steps)
         return self._denoise_over(self.sampler, self.sampler.timesteps, noise, cond, generator)
 
-    def warm_start(self, previous: Tensor, cond: Tensor, noise: Tensor, strength: float,
-                   generator: torch.Generator | None = None) -> Tensor:
+    def warm_start(
+        self, previous: Tensor, cond: Tensor, noise: Tensor, strength: float, generator: torch.Generator | None = None
+    ) -> Tensor:
         """SDEdit-style: ``previous`` (B, A) noised to diffusion step ≈ strength·T, then ``num_inference_steps``
         DDIM steps spread evenly over [strength·T, 0] (trailing spacing of round(N / strength) steps, the last N
         of them). strength → 0 returns ``previous``; 1 re-noises it completely."""
@@ -101,8 +112,9 @@ class TDPModel(nn.Module):
         noisy = self.warm_start_sampler.add_noise(previous, noise, start)  # (B, A)
         return self._denoise_over(self.warm_start_sampler, timesteps, noisy, cond, generator)
 
-    def _denoise_over(self, scheduler, timesteps: Tensor, sample: Tensor, cond: Tensor,
-                      generator: torch.Generator | None) -> Tensor:
+    def _denoise_over(
+        self, scheduler, timesteps: Tensor, sample: Tensor, cond: Tensor, generator: torch.Generator | None
+    ) -> Tensor:
         kwargs = {"eta": self.config.ddim_eta} if isinstance(scheduler, DDIMScheduler) else {}
         for t in timesteps:
             t_batch = torch.full((sample.shape[0],), int(t), dtype=torch.long, device=cond.device)
@@ -114,7 +126,7 @@ class TDPModel(nn.Module):
     def stream(self, action: Tensor, tau: float, cond: Tensor) -> Tensor:
         """Advance ``action`` (B, A) by one control tick, τ → τ + Δτ, in ``stream_substeps`` Euler steps:
 
-            a ← a + (Δτ / S) · v_θ(a, τ + i Δτ / S | o),   i = 0 … S−1
+        a ← a + (Δτ / S) · v_θ(a, τ + i Δτ / S | o),   i = 0 … S−1
         """
         substeps = self.config.stream_substeps
         dtau = self.config.stream_dtau / substeps
@@ -149,7 +161,7 @@ class TDPModel(nn.Module):
         return F.mse_loss(self.unet.denoise(noisy, timesteps, cond), target)
 
     def stream_loss(self, actions: Tensor, cond: Tensor, action_is_pad: Tensor | None = None) -> Tensor:
-        """"now" is tick j ∈ {1 … H_e} of a chunk, so the streaming step into it runs over τ ∈ [τ_{j−1}, τ_j] of
+        """ "now" is tick j ∈ {1 … H_e} of a chunk, so the streaming step into it runs over τ ∈ [τ_{j−1}, τ_j] of
         the segment of ξ from a[now−1] to a[now] (``actions`` (B, 2, A)). Draw τ there (τ_{j−1} itself with one
         sub-step per tick, uniform inside the tick otherwise), a ~ N(ξ(τ), σ(τ)²), and match
         v*(a, τ) = ξ'(τ) − k (a − ξ(τ)). j reaches H_e (one tick past a chunk's last streamed tick) because
@@ -195,8 +207,7 @@ class TDPModel(nn.Module):
 def warm_start_timesteps(scheduler: DDIMScheduler, num_steps: int, strength: float) -> Tensor:
     """The last ``num_steps`` timesteps of a trailing-spaced DDIM schedule of round(num_steps / strength) steps:
     they start at ≈ strength·T and are spaced T / round(num_steps / strength) apart down to the last one."""
-    T = scheduler.config.num_train_timesteps
-    total = min(max(num_steps, round(num_steps / strength)), T)
+    total = min(max(num_steps, round(num_steps / strength)), scheduler.config.num_train_timesteps)
     scheduler.set_timesteps(total)
     return scheduler.timesteps[-num_steps:]
 
@@ -234,8 +245,9 @@ class TDPPolicy(PreTrainedPolicy):
         if dataset_meta is not None and self.model.encoder.pca_keys:
             self.fit_tactile_pca(dataset_meta)
         self.ema = (
-            AveragedModel(self.model, multi_avg_fn=_ema_warmup_avg_fn(config.ema_power, config.ema_max_decay),
-                          use_buffers=True)
+            AveragedModel(
+                self.model, multi_avg_fn=_ema_warmup_avg_fn(config.ema_power, config.ema_max_decay), use_buffers=True
+            )
             if config.use_ema
             else None
         )
@@ -314,8 +326,10 @@ class TDPPolicy(PreTrainedPolicy):
         if missing or unexpected:
             hint = ""
             if any(k.startswith("ema.") for k in missing) and not any(k.startswith("ema.") for k in state):
-                hint = (" The file holds no EMA weights (a Hub push holds the acting weights only, with use_ema=false "
-                        "in its config.json): load it with use_ema=false, or use a training checkpoint.")
+                hint = (
+                    " The file holds no EMA weights (a Hub push holds the acting weights only, with use_ema=false "
+                    "in its config.json): load it with use_ema=false, or use a training checkpoint."
+                )
             raise ValueError(
                 f"{model_file} does not match this TDP policy: {len(missing)} missing key(s) {missing[:6]}"
                 f"{'…' if len(missing) > 6 else ''}, {len(unexpected)} unexpected key(s) {unexpected[:6]}"
@@ -330,20 +344,24 @@ class TDPPolicy(PreTrainedPolicy):
         if self.ema is None:
             return dict(state_dict)
         prefix = "ema.module."
-        return {"model." + k[len(prefix):]: v for k, v in state_dict.items() if k.startswith(prefix)}
+        return {"model." + k[len(prefix) :]: v for k, v in state_dict.items() if k.startswith(prefix)}
 
     def push_model_to_hub(self, cfg, peft_model=None, state_dict=None, dataset_meta=None):
         """Push what acts: the EMA weights stored as the model's own (half the size of a training checkpoint,
         which keeps both to resume from), with ``use_ema=false`` in the pushed config. Loading the repo id
         gives the same actions as the training checkpoint."""
         if peft_model is not None or self.ema is None:
-            return super().push_model_to_hub(cfg, peft_model=peft_model, state_dict=state_dict, dataset_meta=dataset_meta)
+            return super().push_model_to_hub(
+                cfg, peft_model=peft_model, state_dict=state_dict, dataset_meta=dataset_meta
+            )
         acting = deepcopy(self.config)
         acting.use_ema = False
         original = self.config
         self.config = acting
         try:
-            return super().push_model_to_hub(cfg, state_dict=self.acting_state_dict(state_dict), dataset_meta=dataset_meta)
+            return super().push_model_to_hub(
+                cfg, state_dict=self.acting_state_dict(state_dict), dataset_meta=dataset_meta
+            )
         finally:
             self.config = original
 
@@ -456,11 +474,15 @@ class TDPPolicy(PreTrainedPolicy):
             lead = ("B", self.config.n_obs_steps) if history else ("B",)
             expected = "(" + ", ".join(str(d) for d in (*lead, *feature_shape)) + ")"
             if key not in batch:
-                raise ValueError(f"Observation '{key}' is missing (expected shape {expected}); keys seen: {sorted(batch)}.")
+                raise ValueError(
+                    f"Observation '{key}' is missing (expected shape {expected}); keys seen: {sorted(batch)}."
+                )
             x = batch[key]
             if not isinstance(x, Tensor):
-                raise ValueError(f"Observation '{key}' must be a torch.Tensor of shape {expected}, got {type(x).__name__}.")
-            ok = x.ndim == len(lead) + len(feature_shape) and tuple(x.shape[len(lead):]) == feature_shape
+                raise ValueError(
+                    f"Observation '{key}' must be a torch.Tensor of shape {expected}, got {type(x).__name__}."
+                )
+            ok = x.ndim == len(lead) + len(feature_shape) and tuple(x.shape[len(lead) :]) == feature_shape
             if history and ok:
                 ok = x.shape[1] == self.config.n_obs_steps
             if not ok:
@@ -490,8 +512,11 @@ def _take_tactile_layout_from_dataset(config: TDPConfig, dataset_features: dict)
         return
     from .dataset_tools import layout_from_feature
 
-    layouts = {layout_from_feature(dataset_features[k]) for k, ft in config.tactile_features.items()
-               if len(ft.shape) == 1 and k in dataset_features}
+    layouts = {
+        layout_from_feature(dataset_features[k])
+        for k, ft in config.tactile_features.items()
+        if len(ft.shape) == 1 and k in dataset_features
+    }
     if len(layouts) == 1 and None not in layouts:
         config.tactile_layout = layouts.pop()
         logging.getLogger(__name__).info("tactile_layout %s taken from the dataset's features.", config.tactile_layout)

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from lerobot.configs import NormalizationMode, PipelineFeatureType, PolicyFeature
 from lerobot.configs.types import FeatureType
+from lerobot.lerobot_types import TransitionKey
 from lerobot.processor import (
     AddBatchDimensionProcessorStep,
     DeviceProcessorStep,
@@ -41,7 +42,6 @@ from lerobot.processor import (
     UnnormalizerProcessorStep,
 )
 from lerobot.processor.factory import make_policy_processor_pipelines
-from lerobot.lerobot_types import TransitionKey
 from lerobot.utils.constants import ACTION
 
 from .configuration_tdp import TDPConfig
@@ -144,11 +144,14 @@ class AddBatchDimensionToVectorsStep(ProcessorStep):
 def tdp_normalization_stats(config: TDPConfig, dataset_stats: dict | None) -> dict | None:
     """The statistics TDP's normaliser uses: ``dataset_stats`` (LeRobot's per-element statistics) after the
     signed log of ``signed_log_features``, per-channel pooling of tactile vectors (one channel when the layout
-    is unknown), and the spread floor. See the module docstring. Returns numpy arrays; keys without statistics are kept as they are."""
+    is unknown), and the spread floor. See the module docstring. Returns numpy arrays; keys without statistics
+    are kept as they are."""
     if dataset_stats is None:
         return None
-    stats = {key: {name: np.asarray(value, dtype=np.float64) for name, value in entry.items()}
-             for key, entry in deepcopy(dataset_stats).items()}
+    stats = {
+        key: {name: np.asarray(value, dtype=np.float64) for name, value in entry.items()}
+        for key, entry in deepcopy(dataset_stats).items()
+    }
     features = {**config.input_features, **config.output_features}
     for key, dims in config.signed_log_features.items():
         if key in stats:
@@ -249,14 +252,23 @@ def make_tdp_pre_post_processors(
         AddBatchDimensionToVectorsStep(keys=vector_keys),
         DeviceProcessorStep(device=config.device),
     ]
-    post = [UnnormalizerProcessorStep(features=config.output_features, norm_map=config.normalization_mapping,
-                                      stats=stats)]
+    post = [
+        UnnormalizerProcessorStep(features=config.output_features, norm_map=config.normalization_mapping, stats=stats)
+    ]
     if config.signed_log_features:
         pre.append(SignedLogProcessorStep(dims=dict(config.signed_log_features), scale=config.signed_log_scale))
         if ACTION in config.signed_log_features:
-            post.append(SignedLogProcessorStep(dims={ACTION: list(config.signed_log_features[ACTION])},
-                                               scale=config.signed_log_scale, inverse=True))
-    pre.append(NormalizerProcessorStep(features={**config.input_features, **config.output_features},
-                                       norm_map=config.normalization_mapping, stats=stats))
+            post.append(
+                SignedLogProcessorStep(
+                    dims={ACTION: list(config.signed_log_features[ACTION])}, scale=config.signed_log_scale, inverse=True
+                )
+            )
+    pre.append(
+        NormalizerProcessorStep(
+            features={**config.input_features, **config.output_features},
+            norm_map=config.normalization_mapping,
+            stats=stats,
+        )
+    )
     post.append(DeviceProcessorStep(device="cpu"))
     return make_policy_processor_pipelines(input_steps=pre, output_steps=post)

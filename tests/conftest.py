@@ -10,7 +10,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 
 from lerobot_tdp import TDPConfig
 
-SMALL = dict(down_dims=(32, 64), diffusion_step_embed_dim=16, tau_embed_dim=16, n_groups=8, device="cpu")
+SMALL = {"down_dims": (32, 64), "diffusion_step_embed_dim": 16, "tau_embed_dim": 16, "n_groups": 8, "device": "cpu"}
 
 STATE_FEATURES = {
     "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
@@ -60,16 +60,26 @@ def write_pusht_like_dataset(root, num_episodes=3, episode_length=20, image_shap
     if image_shape is None:
         features["observation.environment_state"] = {"dtype": "float32", "shape": (16,), "names": None}
     else:
-        features["observation.image"] = {"dtype": "image", "shape": image_shape, "names": ["height", "width", "channel"]}
+        features["observation.image"] = {
+            "dtype": "image",
+            "shape": image_shape,
+            "names": ["height", "width", "channel"],
+        }
     ds = LeRobotDataset.create("local/tiny_pusht", fps=10, features=features, root=root, use_videos=False)
     for _ in range(num_episodes):
         phase = rng.uniform(0, 2 * np.pi)
         for t in range(episode_length):
             angle = phase + 0.2 * t
             action = 256 + 150 * np.array([np.cos(angle), np.sin(angle)], dtype=np.float32)
-            frame = {"observation.state": action - 5, "action": action, "task": "Push the T-shaped block onto the target."}
+            frame = {
+                "observation.state": action - 5,
+                "action": action,
+                "task": "Push the T-shaped block onto the target.",
+            }
             if image_shape is None:
-                frame["observation.environment_state"] = np.tile(action, 8).astype(np.float32) + rng.normal(0, 1, 16).astype(np.float32)
+                frame["observation.environment_state"] = np.tile(action, 8).astype(np.float32) + rng.normal(
+                    0, 1, 16
+                ).astype(np.float32)
             else:
                 frame["observation.image"] = rng.integers(0, 255, image_shape, dtype=np.uint8)
             ds.add_frame(frame)

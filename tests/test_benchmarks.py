@@ -38,9 +38,12 @@ def _eval_info(successes, max_rewards):
 def test_scores_average_steps_over_successful_episodes_only():
     info = _eval_info([True, False, True], [1.0, 0.4, 1.0])
     scores = scores_from_eval(info, [100, 300, 140])
-    assert scores == {"pc_success": pytest.approx(200 / 3), "avg_max_reward": pytest.approx(0.8),
-                      "mean_steps_success": 120.0,
-                      "episodes": {"success": [True, False, True], "max_reward": [1.0, 0.4, 1.0]}}
+    assert scores == {
+        "pc_success": pytest.approx(200 / 3),
+        "avg_max_reward": pytest.approx(0.8),
+        "mean_steps_success": 120.0,
+        "episodes": {"success": [True, False, True], "max_reward": [1.0, 0.4, 1.0]},
+    }
     assert math.isnan(scores_from_eval(_eval_info([False], [0.1]), [300])["mean_steps_success"])
     with pytest.raises(ValueError, match="2 episode lengths for 3"):
         scores_from_eval(info, [1, 2])
@@ -65,10 +68,19 @@ def test_train_samples_per_s_reads_lerobot_train_logs():
 def _results():
     scores = {"pc_success": 40.0, "avg_max_reward": 0.7, "mean_steps_success": 130.0}
     return {
-        "command": "python examples/benchmark_pusht.py --tier=cpu", "machine": "x86_64, 2 CPU cores",
-        "date": "2026-12-14", "dataset": {"episodes": 100}, "budget": {"steps": 6000},
-        "policies": {"tdp": {"clean": dict(scores), "disturbed": dict(scores),
-                             "latency_ms": {"mean": 2.0, "p99": 5.0, "max": 6.0}, "train_samples_per_s": 300.0}},
+        "command": "python examples/benchmark_pusht.py --tier=cpu",
+        "machine": "x86_64, 2 CPU cores",
+        "date": "2026-12-14",
+        "dataset": {"episodes": 100},
+        "budget": {"steps": 6000},
+        "policies": {
+            "tdp": {
+                "clean": dict(scores),
+                "disturbed": dict(scores),
+                "latency_ms": {"mean": 2.0, "p99": 5.0, "max": 6.0},
+                "train_samples_per_s": 300.0,
+            }
+        },
     }
 
 
@@ -167,16 +179,33 @@ def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(
 def test_benchmark_script_smoke_run(tmp_path):
     results_path = tmp_path / "pusht_smoke.json"
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "benchmark_pusht.py"), "--tier=smoke", f"--work_dir={tmp_path / 'work'}",
-         f"--results={results_path}"],
-        capture_output=True, text=True, timeout=900, cwd=ROOT,
+        [
+            sys.executable,
+            str(ROOT / "examples" / "benchmark_pusht.py"),
+            "--tier=smoke",
+            f"--work_dir={tmp_path / 'work'}",
+            f"--results={results_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
     assert set(results["policies"]) == {
-        "tdp", "tdp_ddim10", "tdp_warm_start", "diffusion", "diffusion_ddim2", "diffusion_ddpm100",
-        "diffusion_n4", "tdp_n4", "tdp_stream_only", "tdp_open_loop_stream", "tdp_diffusion_only",
+        "tdp",
+        "tdp_ddim10",
+        "tdp_warm_start",
+        "diffusion",
+        "diffusion_ddim2",
+        "diffusion_ddpm100",
+        "diffusion_n4",
+        "tdp_n4",
+        "tdp_stream_only",
+        "tdp_open_loop_stream",
+        "tdp_diffusion_only",
     }
     assert results["policies"]["diffusion_n4"]["eval_overrides"][-1] == "--policy.n_action_steps=4"
     assert len(results["policies"]["tdp"]["clean"]["episodes"]["success"]) == 2
@@ -185,20 +214,40 @@ def test_benchmark_script_smoke_run(tmp_path):
     # inference variants share trained weights: same training throughput figure within a run
     assert results["policies"]["tdp"]["train_samples_per_s"] == results["policies"]["tdp_ddim10"]["train_samples_per_s"]
     # DDPM-100 boundary ticks cost far more than DDIM-2 ones on the same weights
-    assert results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"] > results["policies"]["diffusion_ddim2"]["latency_ms"]["max"]
+    assert (
+        results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"]
+        > results["policies"]["diffusion_ddim2"]["latency_ms"]["max"]
+    )
     assert len(results["policies"]["tdp"]["latency_ms"]["ticks_ms"]) == 16
     for figure in ("scores", "latency"):
         out = tmp_path / f"{figure}.png"
-        plot = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_results.py"), figure, str(results_path),
-                               f"--out={out}"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+        plot = subprocess.run(
+            [sys.executable, str(ROOT / "examples" / "plot_results.py"), figure, str(results_path), f"--out={out}"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=ROOT,
+        )
         assert plot.returncode == 0, plot.stderr[-3000:]
         assert out.stat().st_size > 10_000
     # closed-loop rollout figure: identical until the kick is observed, then the streamed actions react
     checkpoint = tmp_path / "work" / "train" / "tdp" / "checkpoints" / "000004" / "pretrained_model"
     out = tmp_path / "rollout.png"
-    plot = subprocess.run([sys.executable, str(ROOT / "examples" / "plot_results.py"), "rollout",
-                           f"--checkpoint={checkpoint}", "--chunk=1", "--kick_offset=2", f"--out={out}"],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    plot = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / "plot_results.py"),
+            "rollout",
+            f"--checkpoint={checkpoint}",
+            "--chunk=1",
+            "--kick_offset=2",
+            f"--out={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert plot.returncode == 0, plot.stderr[-3000:]
     assert out.stat().st_size > 10_000
     printed = re.search(r"per tick \(px\): \[(.*)\]", plot.stdout).group(1)
@@ -211,21 +260,44 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     results_path = tmp_path / "tactile_smoke.json"
     work = tmp_path / "work"
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "benchmark_tactile.py"), "--tier=smoke", f"--work_dir={work}",
-         f"--output={results_path}"],
-        capture_output=True, text=True, timeout=900, cwd=ROOT,
+        [
+            sys.executable,
+            str(ROOT / "examples" / "benchmark_tactile.py"),
+            "--tier=smoke",
+            f"--work_dir={work}",
+            f"--output={results_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
-    assert set(results["policies"]) == {"tdp", "tdp_warm_start", "tdp_stream_only", "tdp_no_tactile",
-                                        "tdp_no_tactile_warm_start"}
+    assert set(results["policies"]) == {
+        "tdp",
+        "tdp_warm_start",
+        "tdp_stream_only",
+        "tdp_no_tactile",
+        "tdp_no_tactile_warm_start",
+    }
     out = tmp_path / "tube.png"
     plot = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "plot_results.py"), "tube",
-         f"--checkpoint={work / 'train' / 'tdp' / 'checkpoints' / 'last' / 'pretrained_model'}",
-         f"--dataset={work / 'data'}", "--episode=0", "--chunk=1", f"--out={out}"],
-        capture_output=True, text=True, timeout=300, cwd=ROOT,
+        [
+            sys.executable,
+            str(ROOT / "examples" / "plot_results.py"),
+            "tube",
+            f"--checkpoint={work / 'train' / 'tdp' / 'checkpoints' / 'last' / 'pretrained_model'}",
+            f"--dataset={work / 'data'}",
+            "--episode=0",
+            "--chunk=1",
+            f"--out={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
     )
     assert plot.returncode == 0, plot.stderr[-3000:]
     assert out.stat().st_size > 10_000

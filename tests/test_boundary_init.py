@@ -103,8 +103,7 @@ def test_one_step_student_distilled_from_ddim10_lands_on_modes():
     """The one-step init trained by its own loss (one_step_loss) against the exact DDIM-10 teacher: since the
     teacher's sample is a function of the noise, the student learns that map instead of the mean."""
     teacher = toy_model(num_inference_steps=10, one_step_teacher_steps=10)
-    student = toy_model(num_inference_steps=2, boundary_init="one_step", one_step_loss_weight=1.0,
-                        down_dims=(64, 128))
+    student = toy_model(num_inference_steps=2, boundary_init="one_step", one_step_loss_weight=1.0, down_dims=(64, 128))
     opt = torch.optim.Adam(student.parameters(), lr=3e-3)
     batch = {"observation.state": torch.zeros(256, 2, 1)}
     torch.manual_seed(1)
@@ -123,7 +122,7 @@ def test_one_step_student_distilled_from_ddim10_lands_on_modes():
 def test_warm_start_schedule_spans_strength_times_t(strength):
     model = toy_model(num_inference_steps=2)
     steps = warm_start_timesteps(model.warm_start_sampler, 2, strength).tolist()
-    T = model.config.num_train_timesteps
+    T = model.config.num_train_timesteps  # noqa: N806
     total = round(2 / strength)
     assert len(steps) == 2 and steps[0] > steps[1]
     assert abs((steps[0] + 1) - strength * T) <= T / total / 2 + 1  # starts at ≈ strength·T
@@ -132,7 +131,9 @@ def test_warm_start_schedule_spans_strength_times_t(strength):
 
 def test_distinct_strengths_give_distinct_schedules_and_zero_returns_the_streamed_action():
     model = toy_model(num_inference_steps=2)
-    schedules = {tuple(warm_start_timesteps(model.warm_start_sampler, 2, s).tolist()) for s in (1.0, 0.75, 0.5, 0.3, 0.1)}
+    schedules = {
+        tuple(warm_start_timesteps(model.warm_start_sampler, 2, s).tolist()) for s in (1.0, 0.75, 0.5, 0.3, 0.1)
+    }
     assert len(schedules) == 5
     previous = torch.full((8, 1), 0.37)
     out = model.warm_start(previous, torch.zeros(8, 1), torch.randn(8, 1), strength=1e-3)

@@ -25,7 +25,11 @@ TINY_POLICY = [
     "--policy.push_to_hub=false",
 ]
 CHECKPOINT_FILES = {
-    "config.json", "model.safetensors", "train_config.json", "policy_preprocessor.json", "policy_postprocessor.json",
+    "config.json",
+    "model.safetensors",
+    "train_config.json",
+    "policy_preprocessor.json",
+    "policy_postprocessor.json",
 }
 
 
@@ -39,17 +43,32 @@ def run_cli(name: str, *args: str, timeout=600) -> str:
 
 def train(dataset_root, output_dir, steps, *extra):
     return run_cli(
-        "lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tiny_pusht", f"--dataset.root={dataset_root}",
-        f"--output_dir={output_dir}", f"--steps={steps}", "--batch_size=4", "--num_workers=0", "--log_freq=1",
-        f"--save_freq={steps}", *extra,
+        "lerobot-train",
+        *TINY_POLICY,
+        "--dataset.repo_id=local/tiny_pusht",
+        f"--dataset.root={dataset_root}",
+        f"--output_dir={output_dir}",
+        f"--steps={steps}",
+        "--batch_size=4",
+        "--num_workers=0",
+        "--log_freq=1",
+        f"--save_freq={steps}",
+        *extra,
     )
 
 
 def evaluate(checkpoint, output_dir, obs_type, env_type="pusht", *extra):
     run_cli(
-        "lerobot-eval", f"--policy.path={checkpoint}", f"--env.type={env_type}", f"--env.obs_type={obs_type}",
-        "--env.episode_length=20", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-        f"--output_dir={output_dir}", *extra,
+        "lerobot-eval",
+        f"--policy.path={checkpoint}",
+        f"--env.type={env_type}",
+        f"--env.obs_type={obs_type}",
+        "--env.episode_length=20",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--policy.device=cpu",
+        f"--output_dir={output_dir}",
+        *extra,
     )
     return json.loads((Path(output_dir) / "eval_info.json").read_text())
 
@@ -65,12 +84,15 @@ def test_train_then_eval_through_the_clis(variant, tiny_state_dataset, tiny_imag
     assert "loss_diffusion:" in log and "loss_stream:" in log
     checkpoint = _checkpoint(tmp_path / "train", 3)
     files = {p.name for p in checkpoint.iterdir()}
-    assert CHECKPOINT_FILES <= files
+    assert files >= CHECKPOINT_FILES
     assert any(f.startswith("policy_preprocessor_") and f.endswith(".safetensors") for f in files)  # stats
     config = json.loads((checkpoint / "config.json").read_text())
     assert config["type"] == "tdp"
-    expected_keys = {"observation.state", "observation.environment_state"} if variant == "state" else {
-        "observation.state", "observation.image"}
+    expected_keys = (
+        {"observation.state", "observation.environment_state"}
+        if variant == "state"
+        else {"observation.state", "observation.image"}
+    )
     assert set(config["input_features"]) == expected_keys
     obs_type = "environment_state_agent_pos" if variant == "state" else "pixels_agent_pos"
     info = evaluate(checkpoint, tmp_path / "eval", obs_type)
@@ -82,9 +104,15 @@ def test_train_then_eval_through_the_clis(variant, tiny_state_dataset, tiny_imag
 def test_eval_on_the_disturbed_env_type_batched_with_async_envs(tiny_state_dataset, tmp_path):
     train(tiny_state_dataset, tmp_path / "train", 2)
     info = evaluate(
-        _checkpoint(tmp_path / "train", 2), tmp_path / "eval", "environment_state_agent_pos", "pusht_disturbed",
-        "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=true",
-        "--env.kick_first_step=2", "--env.kick_last_step=10",
+        _checkpoint(tmp_path / "train", 2),
+        tmp_path / "eval",
+        "environment_state_agent_pos",
+        "pusht_disturbed",
+        "--eval.n_episodes=2",
+        "--eval.batch_size=2",
+        "--eval.use_async_envs=true",
+        "--env.kick_first_step=2",
+        "--env.kick_last_step=10",
     )
     assert info["overall"]["n_episodes"] == 2
 
@@ -107,7 +135,9 @@ def test_resume_continues_from_the_last_checkpoint(tiny_state_dataset, tmp_path)
     shutil.copytree(full / "checkpoints" / "000004", resumed / "checkpoints" / "000004")
     (resumed / "checkpoints" / "last").symlink_to("000004")
     log = run_cli(
-        "lerobot-train", f"--config_path={_checkpoint(resumed, 4) / 'train_config.json'}", "--resume=true",
+        "lerobot-train",
+        f"--config_path={_checkpoint(resumed, 4) / 'train_config.json'}",
+        "--resume=true",
         f"--output_dir={resumed}",
     )
     assert "Resuming data order at epoch 0, sample 16" in log
@@ -140,15 +170,28 @@ def run_cli_failing(name: str, *args: str) -> str:
     ],
 )
 def test_invalid_policy_field_is_named_by_lerobot_train(flag, message, tiny_state_dataset, tmp_path):
-    out = run_cli_failing("lerobot-train", *TINY_POLICY, flag, "--dataset.repo_id=local/tiny_pusht",
-                          f"--dataset.root={tiny_state_dataset}", f"--output_dir={tmp_path / 'train'}", "--steps=1")
+    out = run_cli_failing(
+        "lerobot-train",
+        *TINY_POLICY,
+        flag,
+        "--dataset.repo_id=local/tiny_pusht",
+        f"--dataset.root={tiny_state_dataset}",
+        f"--output_dir={tmp_path / 'train'}",
+        "--steps=1",
+    )
     assert message in out
     assert "Couldn't instantiate class TDPConfig" not in out
 
 
 def test_invalid_policy_field_is_named_by_lerobot_eval(tiny_state_dataset, tmp_path):
     train(tiny_state_dataset, tmp_path / "train", 1)
-    out = run_cli_failing("lerobot-eval", f"--policy.path={_checkpoint(tmp_path / 'train', 1)}", "--env.type=pusht",
-                          "--policy.warm_start_strength=2", "--eval.n_episodes=1", "--eval.batch_size=1",
-                          f"--output_dir={tmp_path / 'eval'}")
+    out = run_cli_failing(
+        "lerobot-eval",
+        f"--policy.path={_checkpoint(tmp_path / 'train', 1)}",
+        "--env.type=pusht",
+        "--policy.warm_start_strength=2",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        f"--output_dir={tmp_path / 'eval'}",
+    )
     assert "`warm_start_strength` must be in (0, 1], got 2.0" in out

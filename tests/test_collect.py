@@ -80,7 +80,9 @@ def test_replaying_actions_from_the_seed_reproduces_observations(short_collectio
         frame = ds[i]
         recorded = observation_to_frame(obs)
         np.testing.assert_allclose(frame["observation.state"].numpy(), recorded["observation.state"], atol=1e-4)
-        np.testing.assert_allclose(frame["observation.environment_state"].numpy(), recorded["observation.environment_state"], atol=1e-3)
+        np.testing.assert_allclose(
+            frame["observation.environment_state"].numpy(), recorded["observation.environment_state"], atol=1e-3
+        )
         obs, _, terminated, _, info = env.step(frame["action"].numpy())
     assert terminated and info["is_success"]
 
@@ -92,9 +94,10 @@ def test_same_dataset_whatever_the_number_of_workers(short_collection, tmp_path)
     assert len(a) == len(b)
     for key in ("action", "observation.state", "observation.environment_state"):
         np.testing.assert_array_equal(np.stack(a.hf_dataset[key]), np.stack(b.hf_dataset[key]))
-    assert json.loads((one / "meta/collection.json").read_text())["episodes"] == json.loads(
-        (short_collection / "meta/collection.json").read_text()
-    )["episodes"]
+    assert (
+        json.loads((one / "meta/collection.json").read_text())["episodes"]
+        == json.loads((short_collection / "meta/collection.json").read_text())["episodes"]
+    )
 
 
 def test_keep_failed_saves_failures(tmp_path):

@@ -61,7 +61,9 @@ def test_config_errors_are_not_value_errors_so_draccus_shows_them():
 
 
 def test_no_observation_features_is_rejected():
-    cfg = TDPConfig(device="cpu", input_features={}, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))})
+    cfg = TDPConfig(
+        device="cpu", input_features={}, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))}
+    )
     with pytest.raises(ValueError, match="at least one observation feature"):
         cfg.validate_features()
 
@@ -95,12 +97,16 @@ def test_feature_groups():
 
 def test_drop_input_features_removes_keys_and_names_a_typo():
     features = {**STATE_FEATURES, "observation.tactile": PolicyFeature(FeatureType.STATE, (12,))}
-    policy = TDPPolicy(small_config(features, drop_input_features=["observation.tactile"]),
-                       dataset_meta=type("Meta", (), {"features": {k: {} for k in [*features, "action"]}})())
+    policy = TDPPolicy(
+        small_config(features, drop_input_features=["observation.tactile"]),
+        dataset_meta=type("Meta", (), {"features": {k: {} for k in [*features, "action"]}})(),
+    )
     assert "observation.tactile" not in policy.config.input_features
     assert policy.config.tactile_features == {}
     with pytest.raises(ValueError, match="observation.tactil'"):
-        TDPPolicy(small_config(features, drop_input_features=["observation.tactil"]),
-                  dataset_meta=type("Meta", (), {"features": {k: {} for k in features}})())
+        TDPPolicy(
+            small_config(features, drop_input_features=["observation.tactil"]),
+            dataset_meta=type("Meta", (), {"features": {k: {} for k in features}})(),
+        )
     # A saved config has already lost the key: loading it (no dataset) is not an error.
     TDPPolicy(small_config(STATE_FEATURES, drop_input_features=["observation.tactile"]))

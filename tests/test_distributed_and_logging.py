@@ -18,21 +18,47 @@ def tiny_tactile_dataset(tmp_path_factory):
     from lerobot_tdp.collect import collect, parse_args
 
     root = tmp_path_factory.mktemp("tactile") / "data"
-    return collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=1", "--seed=0",
-                               f"--root={root}", "--num_workers=1"]))
+    return collect(
+        parse_args(
+            [
+                "--task=tactile_grasp",
+                "--obs_type=state",
+                "--num_episodes=1",
+                "--seed=0",
+                f"--root={root}",
+                "--num_workers=1",
+            ]
+        )
+    )
 
 
 @pytest.mark.parametrize("mode", ["state", "image", "tactile"])
 def test_two_process_ddp_training(mode, request, tmp_path):
-    dataset = request.getfixturevalue({"state": "tiny_state_dataset", "image": "tiny_image_dataset",
-                                       "tactile": "tiny_tactile_dataset"}[mode])
+    dataset = request.getfixturevalue(
+        {"state": "tiny_state_dataset", "image": "tiny_image_dataset", "tactile": "tiny_tactile_dataset"}[mode]
+    )
     # accelerate 1.x runs a single process for `--cpu`; `--multi_gpu` on a machine without visible GPUs
     # starts torchrun workers that use the CPU (gloo backend).
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "CUDA_VISIBLE_DEVICES": ""}
-    cmd = [str(BIN / "accelerate"), "launch", "--multi_gpu", "--num_processes=2", "--num_machines=1",
-           "--mixed_precision=no", "--dynamo_backend=no", str(BIN / "lerobot-train"), *TINY_POLICY,
-           "--dataset.repo_id=local/tiny", f"--dataset.root={dataset}", f"--output_dir={tmp_path / 'run'}",
-           "--steps=3", "--batch_size=2", "--num_workers=0", "--log_freq=1", "--save_freq=3"]
+    cmd = [
+        str(BIN / "accelerate"),
+        "launch",
+        "--multi_gpu",
+        "--num_processes=2",
+        "--num_machines=1",
+        "--mixed_precision=no",
+        "--dynamo_backend=no",
+        str(BIN / "lerobot-train"),
+        *TINY_POLICY,
+        "--dataset.repo_id=local/tiny",
+        f"--dataset.root={dataset}",
+        f"--output_dir={tmp_path / 'run'}",
+        "--steps=3",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--log_freq=1",
+        "--save_freq=3",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env, check=False)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0, log[-4000:]
@@ -51,10 +77,21 @@ def test_wandb_offline_logs_both_loss_terms(tiny_state_dataset, tmp_path):
 
     os.environ["WANDB_MODE"] = "offline"  # inherited by the subprocess
     try:
-        run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tiny_pusht",
-                f"--dataset.root={tiny_state_dataset}", f"--output_dir={tmp_path / 'run'}", "--steps=3",
-                "--batch_size=4", "--num_workers=0", "--log_freq=1", "--save_freq=3", "--wandb.enable=true",
-                "--wandb.mode=offline", "--wandb.disable_artifact=true")
+        run_cli(
+            "lerobot-train",
+            *TINY_POLICY,
+            "--dataset.repo_id=local/tiny_pusht",
+            f"--dataset.root={tiny_state_dataset}",
+            f"--output_dir={tmp_path / 'run'}",
+            "--steps=3",
+            "--batch_size=4",
+            "--num_workers=0",
+            "--log_freq=1",
+            "--save_freq=3",
+            "--wandb.enable=true",
+            "--wandb.mode=offline",
+            "--wandb.disable_artifact=true",
+        )
     finally:
         os.environ.pop("WANDB_MODE", None)
     (run_file,) = glob.glob(str(tmp_path / "run" / "wandb" / "offline-run-*" / "*.wandb"))
@@ -69,6 +106,7 @@ def test_wandb_offline_logs_both_loss_terms(tiny_state_dataset, tmp_path):
                 logged.setdefault(item.key or "/".join(item.nested_key), []).append(float(item.value_json))
     for key in ("train/loss", "train/loss_diffusion", "train/loss_stream"):
         assert len(logged.get(key, [])) == 3, f"{key} not logged every step: {sorted(logged)}"
-    for total, diffusion, stream in zip(logged["train/loss"], logged["train/loss_diffusion"],
-                                        logged["train/loss_stream"], strict=True):
+    for total, diffusion, stream in zip(
+        logged["train/loss"], logged["train/loss_diffusion"], logged["train/loss_stream"], strict=True
+    ):
         assert total == pytest.approx(diffusion + stream, rel=1e-4)  # stream_loss_weight = 1

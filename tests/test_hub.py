@@ -26,8 +26,14 @@ class FakeHfApi:
     def upload_folder(self, repo_id, folder_path, allow_patterns=None, **kwargs):
         copy = Path(self.capture_dir) / repo_id.replace("/", "__")
         shutil.copytree(folder_path, copy, dirs_exist_ok=True)
-        FakeHfApi.uploads.append({"repo_id": repo_id, "files": sorted(p.name for p in copy.iterdir()),
-                                  "allow_patterns": allow_patterns, "dir": copy})
+        FakeHfApi.uploads.append(
+            {
+                "repo_id": repo_id,
+                "files": sorted(p.name for p in copy.iterdir()),
+                "allow_patterns": allow_patterns,
+                "dir": copy,
+            }
+        )
         return SimpleNamespace(repo_url=SimpleNamespace(url=f"https://huggingface.co/{repo_id}"))
 
 
@@ -43,8 +49,11 @@ def test_push_uploads_weights_config_train_config_and_a_tdp_card(fake_hub, tiny_
     config = small_config(STATE_FEATURES, repo_id="someone/tdp_pusht", tags=["pusht"])
     policy = TDPPolicy(config)
     cfg = TrainPipelineConfig(
-        dataset=DatasetConfig(repo_id="local/tiny_pusht", root=str(tiny_state_dataset)), policy=config,
-        steps=123, batch_size=4, output_dir=tmp_path / "run",
+        dataset=DatasetConfig(repo_id="local/tiny_pusht", root=str(tiny_state_dataset)),
+        policy=config,
+        steps=123,
+        batch_size=4,
+        output_dir=tmp_path / "run",
     )
     meta = LeRobotDatasetMetadata("local/tiny_pusht", root=tiny_state_dataset)
     policy.push_model_to_hub(cfg, dataset_meta=meta)

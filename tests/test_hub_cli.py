@@ -18,8 +18,13 @@ REPO_ID = "someone/tdp_tiny_pusht"
 def run_with_fake_hub(hub_dir: Path, name: str, *args: str) -> str:
     import subprocess
 
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "FAKE_HUB_DIR": str(hub_dir),
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(FAKE_HUB), os.environ.get("PYTHONPATH")]))}
+    env = {
+        **os.environ,
+        "HF_HUB_OFFLINE": "1",
+        "HF_DATASETS_OFFLINE": "1",
+        "FAKE_HUB_DIR": str(hub_dir),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(FAKE_HUB), os.environ.get("PYTHONPATH")])),
+    }
     proc = subprocess.run([str(BIN / name), *args], capture_output=True, text=True, timeout=600, env=env, check=False)
     output = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"{name} exited {proc.returncode}:\n{output[-4000:]}"
@@ -35,9 +40,17 @@ def pushed(tiny_state_dataset, tmp_path_factory):
     hub = tmp_path_factory.mktemp("hub")
     out = tmp_path_factory.mktemp("train") / "run"
     run_with_fake_hub(
-        hub, "lerobot-train", *[a for a in TINY_POLICY if not a.startswith("--policy.push_to_hub")],
-        f"--policy.repo_id={REPO_ID}", "--dataset.repo_id=local/tiny_pusht", f"--dataset.root={tiny_state_dataset}",
-        f"--output_dir={out}", "--steps=2", "--batch_size=4", "--num_workers=0", "--save_freq=2",
+        hub,
+        "lerobot-train",
+        *[a for a in TINY_POLICY if not a.startswith("--policy.push_to_hub")],
+        f"--policy.repo_id={REPO_ID}",
+        "--dataset.repo_id=local/tiny_pusht",
+        f"--dataset.root={tiny_state_dataset}",
+        f"--output_dir={out}",
+        "--steps=2",
+        "--batch_size=4",
+        "--num_workers=0",
+        "--save_freq=2",
     )
     return hub
 
@@ -45,8 +58,14 @@ def pushed(tiny_state_dataset, tmp_path_factory):
 def test_lerobot_train_pushes_weights_config_processors_and_a_tdp_card(pushed):
     repo = pushed / REPO_ID.replace("/", "__")
     uploaded = {p.relative_to(repo).as_posix() for p in repo.rglob("*") if p.is_file()}
-    assert {"config.json", "model.safetensors", "train_config.json", "README.md",
-            "policy_preprocessor.json", "policy_postprocessor.json"} <= uploaded
+    assert {
+        "config.json",
+        "model.safetensors",
+        "train_config.json",
+        "README.md",
+        "policy_preprocessor.json",
+        "policy_postprocessor.json",
+    } <= uploaded
     assert any(f.startswith("policy_preprocessor_step_") and f.endswith(".safetensors") for f in uploaded), uploaded
     assert {c["call"] for c in calls(pushed)} >= {"create_repo", "upload_folder"}
     card = (repo / "README.md").read_text()
@@ -61,9 +80,16 @@ def test_lerobot_train_pushes_weights_config_processors_and_a_tdp_card(pushed):
 def test_lerobot_eval_loads_the_policy_by_repo_id(pushed, tmp_path):
     before = len(calls(pushed))
     run_with_fake_hub(
-        pushed, "lerobot-eval", f"--policy.path={REPO_ID}", "--env.type=pusht",
-        "--env.obs_type=environment_state_agent_pos", "--env.episode_length=10", "--eval.n_episodes=1",
-        "--eval.batch_size=1", "--policy.device=cpu", f"--output_dir={tmp_path / 'eval'}",
+        pushed,
+        "lerobot-eval",
+        f"--policy.path={REPO_ID}",
+        "--env.type=pusht",
+        "--env.obs_type=environment_state_agent_pos",
+        "--env.episode_length=10",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--policy.device=cpu",
+        f"--output_dir={tmp_path / 'eval'}",
     )
     downloaded = {f for c in calls(pushed)[before:] if c["call"] == "hf_hub_download" for f in c["files"]}
     assert {"config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"} <= downloaded

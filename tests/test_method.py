@@ -84,7 +84,7 @@ def test_mode_convention_of_the_network():
     unet.velocity(a, torch.tensor([0.2, 0.4]), cond)
     unet.denoise(a, torch.tensor([0, 99]), cond)
     unet.one_step(a, cond)
-    K = policy.config.num_train_timesteps
+    K = policy.config.num_train_timesteps  # noqa: N806
     assert [s.tolist() for s, _ in seen] == [[0, 0], [1, 100], [K + 1, K + 1]]
     assert [t.tolist() for _, t in seen] == [pytest.approx([0.2, 0.4]), [0, 0], [0, 0]]
 

@@ -20,8 +20,14 @@ def _grads_reached(module: torch.nn.Module) -> tuple[list[str], list[str]]:
 @pytest.mark.parametrize("mode", ["denoise", "stream"])
 def test_unet_shapes_and_gradients_in_each_mode(mode):
     torch.manual_seed(0)
-    unet = DualTimeConditionalUnet(action_dim=3, obs_cond_dim=10, num_train_timesteps=100, down_dims=(16, 32, 64),
-                                   diffusion_step_embed_dim=8, tau_embed_dim=8)
+    unet = DualTimeConditionalUnet(
+        action_dim=3,
+        obs_cond_dim=10,
+        num_train_timesteps=100,
+        down_dims=(16, 32, 64),
+        diffusion_step_embed_dim=8,
+        tau_embed_dim=8,
+    )
     a, cond = torch.randn(5, 3), torch.randn(5, 10)
     if mode == "denoise":
         k, tau = torch.randint(1, 101, (5,)), torch.zeros(5)
@@ -34,7 +40,9 @@ def test_unet_shapes_and_gradients_in_each_mode(mode):
     assert missed == []
 
 
-@pytest.mark.parametrize("features", [STATE_FEATURES, IMAGE_FEATURES, TACTILE_FEATURES], ids=["state", "image", "tactile"])
+@pytest.mark.parametrize(
+    "features", [STATE_FEATURES, IMAGE_FEATURES, TACTILE_FEATURES], ids=["state", "image", "tactile"]
+)
 def test_policy_loss_reaches_every_trained_parameter(features):
     torch.manual_seed(0)
     policy = TDPPolicy(small_config(features))
@@ -53,7 +61,9 @@ def _dataset_batch(root, config, batch_size=16):
     delta["action"] = [i / fps for i in config.action_delta_indices]
     ds = LeRobotDataset("local/tiny_pusht", root=root, delta_timestamps=delta)
     pre, _ = make_tdp_pre_post_processors(config, dataset_stats=ds.meta.stats)
-    loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(0))
+    loader = torch.utils.data.DataLoader(
+        ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(0)
+    )
     return pre(next(iter(loader)))
 
 

@@ -19,15 +19,27 @@ D = int(np.prod(LAYOUT))
 
 def tactile_config(**overrides) -> TDPConfig:
     return TDPConfig(
-        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (3,)),
-                        "observation.tactile": PolicyFeature(FeatureType.STATE, (D,))},
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))}, **{**SMALL, **overrides},
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (3,)),
+            "observation.tactile": PolicyFeature(FeatureType.STATE, (D,)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        **{**SMALL, **overrides},
     )
 
 
 def stats_of(frames: dict[str, np.ndarray]) -> dict:
-    return {k: {"min": v.min(0), "max": v.max(0), "mean": v.mean(0), "std": v.std(0),
-                "q01": np.quantile(v, 0.01, axis=0), "q99": np.quantile(v, 0.99, axis=0)} for k, v in frames.items()}
+    return {
+        k: {
+            "min": v.min(0),
+            "max": v.max(0),
+            "mean": v.mean(0),
+            "std": v.std(0),
+            "q01": np.quantile(v, 0.01, axis=0),
+            "q99": np.quantile(v, 0.99, axis=0),
+        }
+        for k, v in frames.items()
+    }
 
 
 def tactile_frames(n=500, seed=0) -> np.ndarray:
@@ -41,9 +53,11 @@ def tactile_frames(n=500, seed=0) -> np.ndarray:
 
 def data():
     rng = np.random.default_rng(1)
-    return {"observation.state": rng.uniform([-1, 0.03, 5], [1, 0.031, 5], (500, 3)).astype(np.float32),
-            "observation.tactile": tactile_frames(),
-            "action": np.stack([rng.uniform(-1, 1, 500), rng.uniform(-2, 8, 500)], 1).astype(np.float32)}
+    return {
+        "observation.state": rng.uniform([-1, 0.03, 5], [1, 0.031, 5], (500, 3)).astype(np.float32),
+        "observation.tactile": tactile_frames(),
+        "action": np.stack([rng.uniform(-1, 1, 500), rng.uniform(-2, 8, 500)], 1).astype(np.float32),
+    }
 
 
 def test_spread_floor_keeps_ordinary_ranges_and_lower_ends():
@@ -92,8 +106,9 @@ def test_signed_log_is_inverted_exactly_and_normalised_in_log_space():
     raw = stats_of(data())
     pre, post = make_tdp_pre_post_processors(config, raw)
     action = torch.tensor([[0.3, -2.0], [0.3, 0.25], [0.3, 8.0], [-0.9, 0.0]])
-    normalised = pre({"observation.state": torch.zeros(4, 3), "observation.tactile": torch.zeros(4, D),
-                      "action": action})["action"]
+    normalised = pre(
+        {"observation.state": torch.zeros(4, 3), "observation.tactile": torch.zeros(4, D), "action": action}
+    )["action"]
     torch.testing.assert_close(post(normalised), action, atol=1e-5, rtol=1e-5)
     lo, hi = signed_log(np.array([raw["action"]["min"][1], raw["action"]["max"][1]], dtype=np.float64), 0.1)
     expected = 2 * (signed_log(torch.tensor(0.25), 0.1) - lo) / (hi - lo) - 1
@@ -101,7 +116,9 @@ def test_signed_log_is_inverted_exactly_and_normalised_in_log_space():
     # relative errors: the same 10 % force error is the same normalised distance at 0.3 N and at 3 N
     steps = [signed_log(torch.tensor(f * 1.1), 0.1) - signed_log(torch.tensor(f), 0.1) for f in (3.0, 6.0)]
     assert abs(float(steps[0] - steps[1])) < 0.01
-    np.testing.assert_allclose(signed_exp(signed_log(np.array([-3.0, 0.0, 0.01, 7.0]), 0.5), 0.5), [-3.0, 0.0, 0.01, 7.0])
+    np.testing.assert_allclose(
+        signed_exp(signed_log(np.array([-3.0, 0.0, 0.01, 7.0]), 0.5), 0.5), [-3.0, 0.0, 0.01, 7.0]
+    )
 
 
 def test_signed_log_refuses_mean_std_and_bad_dimensions():

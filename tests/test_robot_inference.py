@@ -29,8 +29,11 @@ STATS = {
 def robot_reading(t: int) -> dict:
     """What robot.get_observation() returns: motor values by name and camera frames (H, W, C) uint8."""
     rng = np.random.default_rng(t)
-    return {"shoulder.pos": 0.5 * np.sin(0.1 * t), "elbow.pos": 0.3 * np.cos(0.1 * t),
-            "front": rng.integers(0, 255, (64, 64, 3), dtype=np.uint8)}
+    return {
+        "shoulder.pos": 0.5 * np.sin(0.1 * t),
+        "elbow.pos": 0.3 * np.cos(0.1 * t),
+        "front": rng.integers(0, 255, (64, 64, 3), dtype=np.uint8),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +41,11 @@ def checkpoint(tmp_path_factory):
     features = dataset_to_policy_features(DATASET_FEATURES)
     config = TDPConfig(
         input_features={k: v for k, v in features.items() if k != "action"},
-        output_features={"action": features["action"]}, crop_shape=(56, 56), spatial_softmax_num_keypoints=8,
-        n_action_steps=4, **SMALL,
+        output_features={"action": features["action"]},
+        crop_shape=(56, 56),
+        spatial_softmax_num_keypoints=8,
+        n_action_steps=4,
+        **SMALL,
     )
     torch.manual_seed(0)
     policy = TDPPolicy(config)
@@ -57,8 +63,16 @@ def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
 
     policy = TDPPolicy.from_pretrained(checkpoint)
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
-    engine = SyncInferenceEngine(policy, pre, post, DATASET_FEATURES, ["shoulder.pos", "elbow.pos"],
-                                 task="reach", device="cpu", robot_type="two_joint_arm")
+    engine = SyncInferenceEngine(
+        policy,
+        pre,
+        post,
+        DATASET_FEATURES,
+        ["shoulder.pos", "elbow.pos"],
+        task="reach",
+        device="cpu",
+        robot_type="two_joint_arm",
+    )
     engine.reset()
     actions = []
     for t in range(10):
@@ -72,8 +86,9 @@ def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
     steps = (actions[1:] - actions[:-1]).norm(dim=-1)
     assert (steps > 0).all(), "the action must move every tick (streaming), not hold a chunk"
     engine.reset()
-    again = torch.stack([engine.get_action(build_dataset_frame(DATASET_FEATURES, robot_reading(t), "observation"))
-                         for t in range(2)])
+    again = torch.stack(
+        [engine.get_action(build_dataset_frame(DATASET_FEATURES, robot_reading(t), "observation")) for t in range(2)]
+    )
     assert again.shape == (2, 2)
 
 
@@ -89,13 +104,20 @@ def test_policy_server_serves_tdp_chunks(checkpoint, tmp_path, monkeypatch):
     server = PolicyServer(PolicyServerConfig(host="127.0.0.1", port=50111, fps=30))
     context = SimpleNamespace(peer=lambda: "test-client")
     server.Ready(None, context)
-    specs = RemotePolicyConfig(policy_type="tdp", pretrained_name_or_path=str(checkpoint),
-                               lerobot_features=DATASET_FEATURES, actions_per_chunk=4, device="cpu")
+    specs = RemotePolicyConfig(
+        policy_type="tdp",
+        pretrained_name_or_path=str(checkpoint),
+        lerobot_features=DATASET_FEATURES,
+        actions_per_chunk=4,
+        device="cpu",
+    )
     server.SendPolicyInstructions(SimpleNamespace(data=pickle.dumps(specs)), context)
     assert isinstance(server.policy, TDPPolicy)
     chunks = []
     for i in range(3):  # a simulated client loop: one observation, one chunk back
-        observation = TimedObservation(timestamp=float(i), timestep=4 * i, observation={**robot_reading(i), "task": "reach"})
+        observation = TimedObservation(
+            timestamp=float(i), timestep=4 * i, observation={**robot_reading(i), "task": "reach"}
+        )
         chunk = server._predict_action_chunk(observation)
         assert [a.get_timestep() for a in chunk] == [4 * i + j for j in range(4)]
         chunks.append(torch.stack([a.get_action() for a in chunk]))

@@ -77,7 +77,7 @@ def test_action_inside_a_chunk_responds_to_the_current_observation():
     for name, second in (("same", obs_a), ("changed", obs_b)):
         policy.reset()
         policy.select_action(obs_a, noise=noise)
-        second_history = {k: v for k, v in second.items()}
+        second_history = dict(second)
         open_loop[name] = policy.select_action(second_history)
     # the history queue still differs (n_obs_steps=2), but the field's conditioning is the chunk start
     torch.testing.assert_close(open_loop["same"], open_loop["changed"])
@@ -184,8 +184,9 @@ def test_compiled_unet_acts_like_eager_and_saves_the_same_weights(tmp_path):
     noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(1))
     for t in range(3):
         obs = _obs(eager, seed=t)
-        torch.testing.assert_close(compiled.select_action(obs, noise=noise), eager.select_action(obs, noise=noise),
-                                   rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(
+            compiled.select_action(obs, noise=noise), eager.select_action(obs, noise=noise), rtol=1e-4, atol=1e-5
+        )
     assert getattr(compiled.inference_model.unet, "_tdp_compiled", False)
     assert set(compiled.state_dict()) == set(eager.state_dict())  # no _orig_mod prefixes in checkpoints
     compiled.save_pretrained(tmp_path)

@@ -44,8 +44,9 @@ def test_unfitted_pca_encoder_refuses_to_train():
         enc(torch.zeros(2, D))
 
 
-@pytest.mark.parametrize("encoder, cls", [("mlp", TactileVectorEncoder), ("conv", TactileGridEncoder),
-                                          ("pca", TactilePCAEncoder)])
+@pytest.mark.parametrize(
+    "encoder, cls", [("mlp", TactileVectorEncoder), ("conv", TactileGridEncoder), ("pca", TactilePCAEncoder)]
+)
 def test_config_selects_the_encoder(encoder, cls):
     config = tactile_config(tactile_layout=LAYOUT, tactile_encoder=encoder)
     policy = TDPPolicy(config)
@@ -67,10 +68,16 @@ def test_pca_basis_is_fitted_from_the_dataset_and_saved_with_the_checkpoint(tmp_
 
     frames = data()
     root = tmp_path / "ds"
-    features = {"observation.state": {"dtype": "float32", "shape": (3,), "names": None},
-                "observation.tactile": {"dtype": "float32", "shape": (D,), "names": None,
-                                        "info": {"tactile_layout": list(LAYOUT)}},
-                "action": {"dtype": "float32", "shape": (2,), "names": None}}
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (3,), "names": None},
+        "observation.tactile": {
+            "dtype": "float32",
+            "shape": (D,),
+            "names": None,
+            "info": {"tactile_layout": list(LAYOUT)},
+        },
+        "action": {"dtype": "float32", "shape": (2,), "names": None},
+    }
     ds = LeRobotDataset.create("local/pca", fps=10, features=features, root=root, use_videos=False)
     for i in range(200):
         ds.add_frame({k: frames[k][i] for k in frames} | {"task": "t"})
@@ -83,8 +90,9 @@ def test_pca_basis_is_fitted_from_the_dataset_and_saved_with_the_checkpoint(tmp_
     assert policy.config.tactile_layout == LAYOUT  # taken from the dataset's feature info
     enc = policy.model.encoder.tactile_encoder("observation.tactile")
     assert float(enc.fitted) == 1.0 and float(enc.scale[0]) > float(enc.scale[5])
-    torch.testing.assert_close(policy.ema.module.encoder.tactile_encoder("observation.tactile").components,
-                               enc.components)
+    torch.testing.assert_close(
+        policy.ema.module.encoder.tactile_encoder("observation.tactile").components, enc.components
+    )
     policy.save_pretrained(tmp_path / "ckpt")
     loaded = TDPPolicy.from_pretrained(tmp_path / "ckpt")
     torch.testing.assert_close(loaded.model.encoder.tactile_encoder("observation.tactile").components, enc.components)

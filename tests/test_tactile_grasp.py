@@ -134,8 +134,18 @@ def test_collected_dataset_round_trips(tmp_path):
 
     from lerobot_tdp.collect import collect, parse_args
 
-    root = collect(parse_args(["--task=tactile_grasp", "--obs_type=image", "--num_episodes=2", "--seed=0",
-                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    root = collect(
+        parse_args(
+            [
+                "--task=tactile_grasp",
+                "--obs_type=image",
+                "--num_episodes=2",
+                "--seed=0",
+                f"--root={tmp_path / 'data'}",
+                "--num_workers=1",
+            ]
+        )
+    )
     log = json.loads((root / "meta" / "collection.json").read_text())
     assert log["task"] == "tactile_grasp" and all(e["success"] for e in log["episodes"])
     ds = LeRobotDataset("local/tactile_grasp_image", root=root)
@@ -150,7 +160,9 @@ def test_collected_dataset_round_trips(tmp_path):
     env.reset(seed=log["episodes"][0]["seed"])
     first = ds.meta.episodes[0]
     actions = np.stack([ds[i]["action"].numpy() for i in range(first["dataset_from_index"], first["dataset_to_index"])])
-    tactile = np.stack([ds[i]["observation.tactile"].numpy() for i in range(first["dataset_from_index"], first["dataset_to_index"])])
+    tactile = np.stack(
+        [ds[i]["observation.tactile"].numpy() for i in range(first["dataset_from_index"], first["dataset_to_index"])]
+    )
     replayed = [env._observation()["tactile"]]
     for a in actions[:-1]:
         replayed.append(env.step(a)[0]["tactile"])
@@ -162,12 +174,31 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     from lerobot_tdp.collect import collect, parse_args
     from tests.test_cli_e2e import TINY_POLICY, run_cli
 
-    data = collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=2", "--seed=0",
-                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    data = collect(
+        parse_args(
+            [
+                "--task=tactile_grasp",
+                "--obs_type=state",
+                "--num_episodes=2",
+                "--seed=0",
+                f"--root={tmp_path / 'data'}",
+                "--num_workers=1",
+            ]
+        )
+    )
     out = tmp_path / "train"
-    log = run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tactile", f"--dataset.root={data}",
-                  f"--output_dir={out}", "--steps=3", "--batch_size=4", "--num_workers=0", "--log_freq=1",
-                  "--save_freq=3")
+    log = run_cli(
+        "lerobot-train",
+        *TINY_POLICY,
+        "--dataset.repo_id=local/tactile",
+        f"--dataset.root={data}",
+        f"--output_dir={out}",
+        "--steps=3",
+        "--batch_size=4",
+        "--num_workers=0",
+        "--log_freq=1",
+        "--save_freq=3",
+    )
     assert "loss_stream" in log
     checkpoint = out / "checkpoints" / "last" / "pretrained_model"
     config = json.loads((checkpoint / "config.json").read_text())
@@ -176,9 +207,17 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
 
     weights = load_file(checkpoint / "model.safetensors")
     assert any("tactile" in k for k in weights), "no tactile encoder weights in the checkpoint"
-    run_cli("lerobot-eval", f"--policy.path={checkpoint}", "--env.type=tactile_grasp", "--env.disturbance=true",
-            "--env.episode_length=30", "--eval.n_episodes=2", "--eval.batch_size=2", "--policy.device=cpu",
-            f"--output_dir={tmp_path / 'eval'}")
+    run_cli(
+        "lerobot-eval",
+        f"--policy.path={checkpoint}",
+        "--env.type=tactile_grasp",
+        "--env.disturbance=true",
+        "--env.episode_length=30",
+        "--eval.n_episodes=2",
+        "--eval.batch_size=2",
+        "--policy.device=cpu",
+        f"--output_dir={tmp_path / 'eval'}",
+    )
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
     assert info["n_episodes"] == 2 and len(info["video_paths"]) >= 1
 
@@ -188,13 +227,40 @@ def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
     from lerobot_tdp.collect import collect, parse_args
     from tests.test_cli_e2e import TINY_POLICY, run_cli
 
-    data = collect(parse_args(["--task=tactile_grasp", "--obs_type=state", "--num_episodes=1", "--seed=0",
-                               f"--root={tmp_path / 'data'}", "--num_workers=1"]))
+    data = collect(
+        parse_args(
+            [
+                "--task=tactile_grasp",
+                "--obs_type=state",
+                "--num_episodes=1",
+                "--seed=0",
+                f"--root={tmp_path / 'data'}",
+                "--num_workers=1",
+            ]
+        )
+    )
     out = tmp_path / "train"
-    run_cli("lerobot-train", *TINY_POLICY, "--dataset.repo_id=local/tactile", f"--dataset.root={data}",
-            f"--output_dir={out}", "--steps=2", "--batch_size=4", "--num_workers=0", "--save_freq=2",
-            '--policy.drop_input_features=["observation.tactile"]')
+    run_cli(
+        "lerobot-train",
+        *TINY_POLICY,
+        "--dataset.repo_id=local/tactile",
+        f"--dataset.root={data}",
+        f"--output_dir={out}",
+        "--steps=2",
+        "--batch_size=4",
+        "--num_workers=0",
+        "--save_freq=2",
+        '--policy.drop_input_features=["observation.tactile"]',
+    )
     checkpoint = out / "checkpoints" / "last" / "pretrained_model"
     assert set(json.loads((checkpoint / "config.json").read_text())["input_features"]) == {"observation.state"}
-    run_cli("lerobot-eval", f"--policy.path={checkpoint}", "--env.type=tactile_grasp", "--env.episode_length=10",
-            "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu", f"--output_dir={tmp_path / 'eval'}")
+    run_cli(
+        "lerobot-eval",
+        f"--policy.path={checkpoint}",
+        "--env.type=tactile_grasp",
+        "--env.episode_length=10",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--policy.device=cpu",
+        f"--output_dir={tmp_path / 'eval'}",
+    )

@@ -52,8 +52,11 @@ class PushtDisturbedEnv(PushtEnv):
     @property
     def schedule(self) -> KickSchedule:
         return KickSchedule(
-            num_kicks=self.num_kicks, first_step=self.kick_first_step, last_step=self.kick_last_step,
-            min_displacement=self.kick_min_displacement, max_displacement=self.kick_max_displacement,
+            num_kicks=self.num_kicks,
+            first_step=self.kick_first_step,
+            last_step=self.kick_last_step,
+            min_displacement=self.kick_min_displacement,
+            max_displacement=self.kick_max_displacement,
             max_rotation=self.kick_max_rotation,
         )
 
@@ -130,8 +133,11 @@ class TactileGraspEnvConfig(EnvConfig):
     @property
     def gym_kwargs(self) -> dict:
         return {
-            "obs_type": self.obs_type, "render_mode": self.render_mode, "image_size": self.image_size,
-            "taxels": tuple(self.taxels), "disturbance": self.disturbance,
+            "obs_type": self.obs_type,
+            "render_mode": self.render_mode,
+            "image_size": self.image_size,
+            "taxels": tuple(self.taxels),
+            "disturbance": self.disturbance,
             "visualization_size": self.visualization_size,
             "tactile_as_environment_state": self.tactile_as_environment_state,
         }

@@ -94,8 +94,11 @@ class PushTKickWrapper(gym.Wrapper):
             if in_range and not block_polygon(new).intersects(agent):
                 u.block.angle = float(new[2])  # angle first: pymunk turns about the centre of gravity
                 u.block.position = (float(new[0]), float(new[1]))
-                kick = {"step": self._t, "displacement": [float(new[0] - pose[0]), float(new[1] - pose[1])],
-                        "rotation": float(rotation)}
+                kick = {
+                    "step": self._t,
+                    "displacement": [float(new[0] - pose[0]), float(new[1] - pose[1])],
+                    "rotation": float(rotation),
+                }
                 self.kicks.append(kick)
                 return kick
         return None

@@ -55,22 +55,28 @@ class PushTTask:
             features["observation.environment_state"] = {"dtype": "float32", "shape": (16,), "names": None}
         else:
             features["observation.image"] = {
-                "dtype": "image", "shape": (96, 96, 3), "names": ["height", "width", "channel"],
+                "dtype": "image",
+                "shape": (96, 96, 3),
+                "names": ["height", "width", "channel"],
             }
         return features
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS,
-                           perturbation: Perturbation | None = None) -> EpisodeRecord:
+    def run_expert_episode(
+        self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation: Perturbation | None = None
+    ) -> EpisodeRecord:
         """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
         from ..experts.pusht_expert import PushTExpert
 
         env = make_pusht_env(obs_type)
         expert = PushTExpert()
         expert.reset(seed)
-        perturb = PerturbationBursts(perturbation, perturb_pusher, seed) if perturbation and perturbation.enabled else None
+        perturb = (
+            PerturbationBursts(perturbation, perturb_pusher, seed) if perturbation and perturbation.enabled else None
+        )
         # float32 actions: exactly what is recorded is what is executed (unless perturbed)
-        return record_expert_episode(env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps,
-                                     perturb)
+        return record_expert_episode(
+            env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps, perturb
+        )
 
 
 PERTURB_PX = 20.0  # std of a perturbation burst's pusher offset at scale 1

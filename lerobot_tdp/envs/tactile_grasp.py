@@ -123,7 +123,8 @@ def build_mjcf(taxels: tuple[int, int] = (16, 24), image_size: int = 96) -> str:
     <camera name="top" pos="0.0 -0.36 0.19" xyaxes="1 0 0 0 0.35 0.94" fovy="42"/>
     <body name="object" pos="0 0 0.025">
       <freejoint name="object"/>
-      <geom name="object" type="box" size="0.02 0.01 0.025" mass="0.2" friction="0.6 0.005 0.0001" rgba="0.85 0.35 0.2 1"/>
+      <geom name="object" type="box" size="0.02 0.01 0.025" mass="0.2" friction="0.6 0.005 0.0001"
+            rgba="0.85 0.35 0.2 1"/>
     </body>
     <body name="hand" gravcomp="1">
       <joint name="hand_x" type="slide" axis="1 0 0" damping="5"/>
@@ -199,9 +200,7 @@ class TactileGraspEnv(gym.Env):
             self.tactile_obs_key: spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
         }
         if obs_type == "pixels_agent_pos":
-            obs["pixels"] = spaces.Dict(
-                {c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS}
-            )
+            obs["pixels"] = spaces.Dict({c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS})
         self.observation_space = spaces.Dict(obs)
         low = np.array([*HAND_LOW, GRIP_RANGE[0]], np.float32)
         high = np.array([*HAND_HIGH, GRIP_RANGE[1]], np.float32)
@@ -237,7 +236,7 @@ class TactileGraspEnv(gym.Env):
         m.geom_size[self._object_geom, 0] = self.hidden.half_width
         m.geom_aabb[self._object_geom, 3:] = m.geom_size[self._object_geom]  # collision bounds follow the size
         m.geom_rbound[self._object_geom] = float(np.linalg.norm(m.geom_size[self._object_geom]))
-        d.qpos[self._object_qpos:self._object_qpos + 3] = [*self.hidden.xy, 0.025]
+        d.qpos[self._object_qpos : self._object_qpos + 3] = [*self.hidden.xy, 0.025]
         d.qpos[self._hand_qpos] = hand_start
         d.ctrl[:3] = hand_start
         d.ctrl[3] = GRIP_RANGE[0] / 5  # gently open
@@ -311,7 +310,7 @@ class TactileGraspEnv(gym.Env):
         nw, nh = self.taxels
         pads = []
         for adr in self._sensor_adr:
-            raw = self.data.sensordata[adr:adr + 3 * n].reshape(3, nh, nw)
+            raw = self.data.sensordata[adr : adr + 3 * n].reshape(3, nh, nw)
             pads.append(raw * np.array([DEPTH_SCALE, SLIP_SCALE, SLIP_SCALE])[:, None, None])
         return np.stack(pads)
 
@@ -331,8 +330,10 @@ class TactileGraspEnv(gym.Env):
         return np.array([*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]], np.float32)
 
     def _observation(self) -> dict:
-        obs = {"agent_pos": self._proprio(),
-               self.tactile_obs_key: self.tactile_readings().reshape(-1).astype(np.float32)}
+        obs = {
+            "agent_pos": self._proprio(),
+            self.tactile_obs_key: self.tactile_readings().reshape(-1).astype(np.float32),
+        }
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self._camera_images()
         return obs
@@ -354,7 +355,6 @@ class TactileGraspEnv(gym.Env):
             "peak_grip_force": self._peak_grip,
             "disturbed": self._pulling,
         }
-
 
 
 # --- demonstrations (lerobot-tdp-collect --task=tactile_grasp) -------------------------------------------
@@ -399,19 +399,22 @@ class TactileGraspTask:
         if obs_type == "image":
             for cam in CAMERAS:
                 features[f"observation.images.{cam}"] = {
-                    "dtype": "image", "shape": (self.image_size, self.image_size, 3),
+                    "dtype": "image",
+                    "shape": (self.image_size, self.image_size, 3),
                     "names": ["height", "width", "channel"],
                 }
         return features
 
     def make_env(self, obs_type: str, disturbance: bool = False) -> TactileGraspEnv:
         return TactileGraspEnv(
-            obs_type=COLLECT_OBS_TYPES[obs_type], image_size=self.image_size, taxels=self.taxels,
-            disturbance=disturbance, render_mode=None,
+            obs_type=COLLECT_OBS_TYPES[obs_type],
+            image_size=self.image_size,
+            taxels=self.taxels,
+            disturbance=disturbance,
+            render_mode=None,
         )
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS,
-                           perturbation=None):
+    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation=None):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
         from .tasks import PerturbationBursts, record_expert_episode
@@ -419,7 +422,9 @@ class TactileGraspTask:
         env = self.make_env(obs_type)
         expert = TactileGraspExpert()
         expert.reset(seed)
-        perturb = PerturbationBursts(perturbation, perturb_grasp, seed) if perturbation and perturbation.enabled else None
+        perturb = (
+            PerturbationBursts(perturbation, perturb_grasp, seed) if perturbation and perturbation.enabled else None
+        )
         return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb)
 
 

@@ -71,14 +71,16 @@ class Task(Protocol):
 
     def features(self, obs_type: str) -> dict: ...
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int,
-                           perturbation: Perturbation | None = None) -> EpisodeRecord: ...
+    def run_expert_episode(
+        self, obs_type: str, seed: int, max_steps: int, perturbation: Perturbation | None = None
+    ) -> EpisodeRecord: ...
 
     def check_obs_type(self, obs_type: str) -> None: ...
 
 
-def record_expert_episode(env, act, to_frame, seed: int, max_steps: int,
-                          perturb: PerturbationBursts | None = None) -> EpisodeRecord:
+def record_expert_episode(
+    env, act, to_frame, seed: int, max_steps: int, perturb: PerturbationBursts | None = None
+) -> EpisodeRecord:
     """Run ``act()`` (the expert's next action) on ``env`` from ``reset(seed=seed)`` until termination or
     ``max_steps``, recording ``to_frame(obs)`` plus the expert's action of every tick; ``perturb`` (optional)
     turns that action into the one executed. Closes ``env``."""
@@ -92,8 +94,13 @@ def record_expert_episode(env, act, to_frame, seed: int, max_steps: int,
         if terminated or truncated:
             break
     env.close()
-    return EpisodeRecord(seed=seed, success=success, length=len(frames), frames=frames,
-                         perturbed_ticks=perturb.perturbed_ticks if perturb is not None else 0)
+    return EpisodeRecord(
+        seed=seed,
+        success=success,
+        length=len(frames),
+        frames=frames,
+        perturbed_ticks=perturb.perturbed_ticks if perturb is not None else 0,
+    )
 
 
 def _pusht() -> Task:

@@ -249,14 +249,18 @@ class PushTExpert:
         for target in targets[:-1]:  # the back-off step does not move the block
             sim.step(target)
         cost = max(pose_cost(sim.block_pose), 1e-3)
-        steps = approach_steps if approach_steps is not None else self._approach_steps(self._last_target, start, block_pose)
+        steps = (
+            approach_steps if approach_steps is not None else self._approach_steps(self._last_target, start, block_pose)
+        )
         return (math.log(cost0) - math.log(cost)) / (steps + len(targets) + 4)
 
     def _search(self, block_pose) -> Push:
         sim, cost0 = PushTPhysics(), max(pose_cost(block_pose), 1e-3)
         max_len = self._max_length(block_pose)
-        pool = [Push(self.rng.uniform(0, PERIMETER), self.rng.uniform(-0.7, 0.7), self.rng.uniform(2.0, max_len))
-                for _ in range(self.n_random)]
+        pool = [
+            Push(self.rng.uniform(0, PERIMETER), self.rng.uniform(-0.7, 0.7), self.rng.uniform(2.0, max_len))
+            for _ in range(self.n_random)
+        ]
         return self._cem(pool, sim, block_pose, cost0, max_len, approach_steps=None)
 
     def _refine(self, push: Push, agent_pos, agent_vel, block_pose) -> Push:
@@ -265,7 +269,9 @@ class PushTExpert:
         max_len = self._max_length(block_pose)
         state = (agent_pos, agent_vel)
         base = push.vector()
-        pool = [push] + [Push.from_vector(base + self.rng.normal(0, [6.0, 0.1, 4.0]), max_len) for _ in range(self.n_refine - 1)]
+        pool = [push] + [
+            Push.from_vector(base + self.rng.normal(0, [6.0, 0.1, 4.0]), max_len) for _ in range(self.n_refine - 1)
+        ]
 
         def score(p: Push) -> float:
             # Keep the start where the target already is; only direction and length may change.
@@ -284,7 +290,9 @@ class PushTExpert:
             mean = vecs[0]
             children = [Push.from_vector(mean + self.rng.normal(0, std), max_len) for _ in range(self.n_refine)]
             offset = len(scored)
-            scored += [(self._score(p, sim, block_pose, cost0, approach_steps), offset + i, p) for i, p in enumerate(children)]
+            scored += [
+                (self._score(p, sim, block_pose, cost0, approach_steps), offset + i, p) for i, p in enumerate(children)
+            ]
         return max(scored, key=lambda t: (t[0], -t[1]))[2]
 
 

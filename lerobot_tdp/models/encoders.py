@@ -93,9 +93,12 @@ class TactileGridEncoder(nn.Module):
 
         def pad_net() -> nn.Sequential:
             return nn.Sequential(
-                nn.Conv2d(channels, width // 2, 3, padding=1), nn.Mish(),
-                nn.Conv2d(width // 2, width, 3, stride=2, padding=1), nn.Mish(),
-                nn.Conv2d(width, width, 3, stride=2, padding=1), nn.Mish(),
+                nn.Conv2d(channels, width // 2, 3, padding=1),
+                nn.Mish(),
+                nn.Conv2d(width // 2, width, 3, stride=2, padding=1),
+                nn.Mish(),
+                nn.Conv2d(width, width, 3, stride=2, padding=1),
+                nn.Mish(),
             )
 
         self.pads = nn.ModuleList([pad_net() for _ in range(pads)])
@@ -165,8 +168,9 @@ def tactile_vector_encoder(config: TDPConfig, input_dim: int) -> nn.Module:
     if config.tactile_encoder == "conv":
         return TactileGridEncoder(config.tactile_layout, config.tactile_feature_dim)
     if config.tactile_encoder == "pca":
-        return TactilePCAEncoder(input_dim, config.tactile_pca_components, config.tactile_mlp_hidden_dim,
-                                 config.tactile_feature_dim)
+        return TactilePCAEncoder(
+            input_dim, config.tactile_pca_components, config.tactile_mlp_hidden_dim, config.tactile_feature_dim
+        )
     return TactileVectorEncoder(input_dim, config.tactile_mlp_hidden_dim, config.tactile_feature_dim)
 
 
@@ -188,8 +192,13 @@ class ObservationEncoder(nn.Module):
 
         def resnet(shape, crop):
             return ResNetImageEncoder(
-                tuple(shape), config.vision_backbone, config.pretrained_backbone_weights, config.use_group_norm,
-                crop, config.crop_is_random, config.spatial_softmax_num_keypoints,
+                tuple(shape),
+                config.vision_backbone,
+                config.pretrained_backbone_weights,
+                config.use_group_norm,
+                crop,
+                config.crop_is_random,
+                config.spatial_softmax_num_keypoints,
             )
 
         # Cameras are cropped; tactile images are not (a crop would cut taxels off).
@@ -198,8 +207,10 @@ class ObservationEncoder(nn.Module):
             | {_module_key(k): resnet(config.input_features[k].shape, None) for k in self.tactile_image_keys}
         )
         self.tactile_encoders = nn.ModuleDict(
-            {_module_key(k): tactile_vector_encoder(config, config.input_features[k].shape[0])
-             for k in self.tactile_vector_keys}
+            {
+                _module_key(k): tactile_vector_encoder(config, config.input_features[k].shape[0])
+                for k in self.tactile_vector_keys
+            }
         )
         per_step = sum(config.input_features[k].shape[0] for k in self.vector_keys)
         per_step += sum(enc.feature_dim for enc in self.image_encoders.values())

@@ -87,7 +87,9 @@ class DualTimeConditionalUnet(nn.Module):
             resample = nn.Identity() if is_last else nn.Linear(w_in, w_in)
             self.up.append(nn.ModuleList([block(2 * w_out, w_in), block(w_in, w_in), resample]))
         self.final = nn.Sequential(
-            nn.Linear(down_dims[0], down_dims[0]), nn.GroupNorm(n_groups, down_dims[0]), nn.Mish(),
+            nn.Linear(down_dims[0], down_dims[0]),
+            nn.GroupNorm(n_groups, down_dims[0]),
+            nn.Mish(),
             nn.Linear(down_dims[0], action_dim),
         )
 
@@ -129,7 +131,9 @@ class DualTimeConditionalUnet(nn.Module):
         skips = []
         for i, (res1, res2, downsample) in enumerate(self.down):
             x = res2(res1(x, cond), cond)
-            if i > 0:  # the up path joins every level but the first (as Diffusion Policy's U-Net, which keeps it unused)
+            if (
+                i > 0
+            ):  # the up path joins every level but the first (as Diffusion Policy's U-Net, which keeps it unused)
                 skips.append(x)
             x = downsample(x)
         for res in self.mid:
