@@ -298,7 +298,15 @@ class TDPPolicy(PreTrainedPolicy):
         """The TDP model card pushed by ``push_model_to_hub`` (see ``lerobot_tdp.hub``)."""
         from .hub import build_model_card
 
-        return build_model_card(self.config, dataset_repo_id, license, tags, cfg=cfg, dataset_meta=dataset_meta)
+        return build_model_card(
+            self.config,
+            dataset_repo_id,
+            license,
+            tags,
+            cfg=cfg,
+            dataset_meta=dataset_meta,
+            ema_weights=self.ema is not None and not self.config.use_ema,
+        )
 
     @property
     def inference_model(self) -> TDPModel:

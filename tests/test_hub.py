@@ -79,3 +79,54 @@ def test_card_shows_eval_results_when_known():
     card = str(build_model_card(config, "local/pusht", eval_results=overall))
     assert "| 50 | 62.0 | 0.851 | 71.25 |" in card
     assert "<hf_user>/<policy_repo_id>" in card  # no repo id yet: a placeholder, not a wrong name
+
+
+def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(fake_hub, tiny_state_dataset, tmp_path):
+    import torch
+    from safetensors.torch import load_file
+
+    config = small_config(STATE_FEATURES, repo_id="someone/tdp_pusht")
+    torch.manual_seed(0)
+    policy = TDPPolicy(config)
+    with torch.no_grad():  # make the EMA differ from the trained weights, as after training
+        for p in policy.model.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    cfg = TrainPipelineConfig(dataset=DatasetConfig(repo_id="local/tiny_pusht", root=str(tiny_state_dataset)),
+                              policy=config, output_dir=tmp_path / "run")
+    policy.save_pretrained(tmp_path / "training_checkpoint")
+    policy.push_model_to_hub(cfg)
+    (upload,) = fake_hub.uploads
+    pushed = load_file(upload["dir"] / "model.safetensors")
+    full = load_file(tmp_path / "training_checkpoint" / "model.safetensors")
+    assert set(pushed) == {k for k in full if k.startswith("model.")}  # half the tensors: no ema.* copy
+    for key, value in pushed.items():
+        torch.testing.assert_close(value, full["ema.module." + key[len("model."):]])  # ...and they are the EMA's
+    size = (upload["dir"] / "model.safetensors").stat().st_size
+    assert size < 0.55 * (tmp_path / "training_checkpoint" / "model.safetensors").stat().st_size
+    assert policy.config.use_ema  # the live policy is untouched by the push
+    card = (upload["dir"] / "README.md").read_text()
+    assert "the EMA of the trained weights, stored as the model's own" in card
+
+    loaded = TDPPolicy.from_pretrained(upload["dir"])
+    assert loaded.config.use_ema is False and loaded.ema is None
+    policy.eval()
+    noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(0))
+    obs = {"observation.state": torch.rand(2, 2), "observation.environment_state": torch.rand(2, 16)}
+    for tick in range(4):
+        kwargs = {"noise": noise} if tick == 0 else {}
+        torch.testing.assert_close(loaded.select_action(obs, **kwargs), policy.select_action(obs, **kwargs))
+
+
+def test_loading_refuses_missing_or_unexpected_weights(tmp_path):
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    policy = TDPPolicy(small_config(STATE_FEATURES))
+    policy.save_pretrained(tmp_path)
+    weights = load_file(tmp_path / "model.safetensors")
+    save_file({k: v for k, v in weights.items() if not k.startswith("ema.")}, tmp_path / "model.safetensors")
+    with pytest.raises(ValueError, match=r"missing key\(s\) \['ema\.module.*holds no EMA weights.*use_ema=false"):
+        TDPPolicy.from_pretrained(tmp_path)
+    save_file({**weights, "model.extra.weight": torch.zeros(1)}, tmp_path / "model.safetensors")
+    with pytest.raises(ValueError, match=r"1 unexpected key\(s\) \['model\.extra\.weight'\]"):
+        TDPPolicy.from_pretrained(tmp_path)
