@@ -1,73 +1,32 @@
-"""Side-by-side benchmark on Push-T (state): TDP vs LeRobot's Diffusion Policy, same data and budget,
-clean and disturbed, through the real CLIs.
+"""Side-by-side benchmark on Push-T: TDP vs LeRobot's Diffusion Policy, same data and budget, clean and disturbed,
+through the real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
-    python examples/benchmark_pusht.py --tier=cpu      # ~70 min on 2 CPU cores
-    python examples/benchmark_pusht.py --tier=gpu      # paper-sized widths, needs CUDA
-    python examples/benchmark_pusht.py --tier=smoke    # minutes; what the test suite runs
+    python examples/benchmark_pusht.py --tier=cpu            # state Push-T, 6k steps, 50 seeds (~70 min, 2 cores)
+    python examples/benchmark_pusht.py --tier=cpu_long       # 12k steps, curves at 3k / 6k, 200 seeds (resumable)
+    python examples/benchmark_pusht.py --obs=image --tier=cpu  # image Push-T (96×96, one ResNet-18 per camera)
+    python examples/benchmark_pusht.py --tier=gpu            # paper widths, sized for ~10 min on one H100-class GPU
+    python examples/benchmark_pusht.py --tier=smoke          # a minute; what the test suite runs
+    python examples/benchmark_pusht.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
-Steps: collect (or reuse) demos with ``lerobot-tdp-collect``; train ``tdp`` and ``diffusion`` once each with
-``lerobot-train`` on the same dataset, steps, batch, LR schedule and U-Net widths; evaluate every policy
-variant with ``lerobot-eval`` on the same seeds, on ``pusht`` and on ``pusht_disturbed`` (seeded block
-kicks); measure per-tick latency in-process on the trained weights. Inference variants reuse the trained
-weights through CLI overrides. Results: ``examples/results/pusht_<tier>.json`` and ``.md``.
+Steps: collect (or reuse) demos with ``lerobot-tdp-collect``; train each run the chosen policies need with
+``lerobot-train`` on the same dataset, steps, batch, LR schedule and U-Net widths; evaluate every policy variant
+with ``lerobot-eval`` on the same seeds, on ``pusht`` and on ``pusht_disturbed`` (seeded block kicks); measure
+per-tick latency in-process. Inference variants reuse the trained weights through CLI overrides.
 
-Tuning pass (same data and budget, one training-side change per policy, see ``RUNS``)::
-
-    python examples/benchmark_pusht.py --tier=cpu --results=examples/results/pusht_cpu_tuning.json \
-        --compare_with=examples/results/pusht_cpu.json \
-        --policies=tdp_sigma0_0.2,tdp_sigma0_0.2_warm_start,tdp_sigma0_0.2_stream_only,diffusion_sample,\
-diffusion_sample_ddim2,diffusion_sample_n4
-
-Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net
-widths, horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched:
-DP's LeRobot preset optimizer is Adam, TDP's AdamW (same β, weight decay 1e-6); DP's convolutional U-Net
-over the 16-step horizon has more parameters at equal widths.
+Matched: dataset, steps, batch size, LR and cosine schedule with warm-up, betas and weight decay, U-Net widths,
+horizon 16 / 8 executed / 2 observations, normalisation (ENV min-max for both). Not matched: DP's LeRobot preset
+optimizer is Adam, TDP's AdamW (same β, weight decay 1e-6); DP's convolutional U-Net over the 16-step horizon
+has more parameters at equal widths.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
-import shlex
-import shutil
-import sys
-import time
-from dataclasses import asdict, dataclass
-from pathlib import Path
 
-from lerobot_tdp.benchmarks import (
-    checkpoint_tick_latency,
-    comparisons_table,
-    eval_scores,
-    markdown_table,
-    run_cli,
-    train_samples_per_s,
-    write_results,
-)
+from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
 
-BIN = Path(sys.executable).parent
 NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
-INPUT_SHAPES = {"observation.state": (2,), "observation.environment_state": (16,)}
-
-
-@dataclass
-class Tier:
-    episodes: int
-    steps: int
-    batch_size: int
-    widths: tuple[int, ...]
-    lr: float
-    warmup: int
-    eval_episodes: int  # all run as one batch: lerobot 0.6.1's --eval.recording supports a single rollout
-    episode_length: int = 300
-    kick_first_step: int = 20
-    kick_last_step: int = 150
-    device: str = "cpu"
-    num_workers: int = 1
-    latency_ticks: int = 400
-
+OBS = {"state": ("state", "environment_state_agent_pos"), "image": ("image", "pixels_agent_pos")}  # collect, env
 
 TIERS = {
     "smoke": Tier(
@@ -79,15 +38,26 @@ TIERS = {
         warmup=1,
         eval_episodes=2,
         episode_length=24,
-        kick_first_step=3,
-        kick_last_step=12,
         num_workers=0,
         latency_ticks=16,
+        extra={"kick_first_step": 3, "kick_last_step": 12},
     ),
     "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=50),
+    "cpu_long": Tier(
+        episodes=100,
+        steps=12000,
+        batch_size=64,
+        widths=(64, 128, 256),
+        lr=3e-4,
+        warmup=200,
+        eval_episodes=200,
+        save_every=3000,
+        curve_steps=(3000, 6000),
+        curve_episodes=100,
+    ),
     "gpu": Tier(
         episodes=200,
-        steps=60000,
+        steps=8000,
         batch_size=256,
         widths=(256, 512, 1024),
         lr=1e-4,
@@ -97,49 +67,93 @@ TIERS = {
         num_workers=8,
     ),
 }
+# The image tier: the same demos and schedule, the budget of two CPU cores (ResNet-18 per camera, crop 84).
+IMAGE_TIERS = {
+    "smoke": TIERS["smoke"],
+    "cpu": Tier(episodes=100, steps=3000, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
+    "gpu": Tier(
+        episodes=200,
+        steps=6000,
+        batch_size=128,
+        widths=(256, 512, 1024),
+        lr=1e-4,
+        warmup=500,
+        eval_episodes=100,
+        device="cuda",
+        num_workers=8,
+    ),
+}
 
-# trained run → (policy type, extra lerobot-train overrides). Every run gets the same data and budget.
+# trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
-    "tdp": ("tdp", []),
-    "diffusion": ("diffusion", []),
-    # Tuning pass, one training-side change per policy aimed at its weak spot (--policies=<tuning names>):
+    "tdp": Run("tdp"),
+    "diffusion": Run("diffusion"),
+    # Tuning pass, one training-side change per policy aimed at its weak spot:
     # a wider tube for TDP's boundary errors, sample prediction for DP's few-step denoising.
-    "tdp_sigma0_0.2": ("tdp", ["--policy.sigma0=0.2"]),
-    "diffusion_sample": ("diffusion", ["--policy.prediction_type=sample"]),
+    "tdp_sigma0_0.2": Run("tdp", ["--policy.sigma0=0.2"]),
+    "diffusion_sample": Run("diffusion", ["--policy.prediction_type=sample"]),
+    # Boundary inits that need training: x0 prediction, and the jointly distilled one-step init.
+    "tdp_sample": Run("tdp", ["--policy.prediction_type=sample"]),
+    "tdp_distilled": Run("tdp", ["--policy.one_step_loss_weight=1.0", "--policy.one_step_start_step=1000"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
-# name → (trained run, lerobot-eval overrides). Inference variants reuse the run's weights.
-POLICIES = {
-    "tdp": ("tdp", []),
-    "tdp_ddim10": ("tdp", ["--policy.num_inference_steps=10"]),
-    "tdp_warm_start": ("tdp", ["--policy.boundary_init=warm_start"]),
-    "diffusion": ("diffusion", DP_DDIM10),
-    "diffusion_ddim2": ("diffusion", DP_DDIM2),
-    "diffusion_ddpm100": ("diffusion", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]),
+WARM = ["--policy.boundary_init=warm_start"]
+VARIANTS = {
+    "tdp": Variant("tdp"),
+    "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
+    "tdp_warm_start": Variant("tdp", [*WARM, "--policy.warm_start_strength=0.5"]),
+    "tdp_warm_start_0.25": Variant("tdp", [*WARM, "--policy.warm_start_strength=0.25"]),
+    "tdp_ddpm2": Variant("tdp", ["--policy.noise_scheduler_type=DDPM"]),
+    "tdp_eta1": Variant("tdp", ["--policy.ddim_eta=1.0"]),
+    "diffusion": Variant("diffusion", DP_DDIM10),
+    "diffusion_ddim2": Variant("diffusion", DP_DDIM2),
+    "diffusion_ddpm100": Variant(
+        "diffusion", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]
+    ),
     # Re-planning every 4 ticks instead of 8: the usual lever for a chunked policy's reactivity, given to both.
-    "diffusion_n4": ("diffusion", [*DP_DDIM10, "--policy.n_action_steps=4"]),
-    "tdp_n4": ("tdp", ["--policy.n_action_steps=4"]),
-    "tdp_stream_only": ("tdp", ["--policy.inference_mode=stream_only"]),
-    "tdp_open_loop_stream": ("tdp", ["--policy.inference_mode=open_loop_stream"]),
-    "tdp_diffusion_only": ("tdp", ["--policy.inference_mode=diffusion_only"]),
+    "diffusion_n4": Variant("diffusion", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+    "tdp_n4": Variant("tdp", ["--policy.n_action_steps=4"]),
+    "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
+    "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
+    "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
+    # tuning pass
+    "tdp_sigma0_0.2": Variant("tdp_sigma0_0.2"),
+    "tdp_sigma0_0.2_warm_start": Variant("tdp_sigma0_0.2", WARM),
+    "tdp_sigma0_0.2_stream_only": Variant("tdp_sigma0_0.2", ["--policy.inference_mode=stream_only"]),
+    "diffusion_sample": Variant("diffusion_sample", DP_DDIM10),
+    "diffusion_sample_ddim2": Variant("diffusion_sample", DP_DDIM2),
+    "diffusion_sample_n4": Variant("diffusion_sample", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+    # boundary inits that need their own training
+    "tdp_sample": Variant("tdp_sample"),
+    "tdp_one_step": Variant("tdp_distilled", ["--policy.boundary_init=one_step"]),
+    "tdp_distilled_ddim2": Variant("tdp_distilled"),
+    "tdp_distilled_ddim10": Variant("tdp_distilled", ["--policy.num_inference_steps=10"]),
 }
-TUNING = {
-    "tdp_sigma0_0.2": ("tdp_sigma0_0.2", []),
-    "tdp_sigma0_0.2_warm_start": ("tdp_sigma0_0.2", ["--policy.boundary_init=warm_start"]),
-    "tdp_sigma0_0.2_stream_only": ("tdp_sigma0_0.2", ["--policy.inference_mode=stream_only"]),
-    "diffusion_sample": ("diffusion_sample", DP_DDIM10),
-    "diffusion_sample_ddim2": ("diffusion_sample", DP_DDIM2),
-    "diffusion_sample_n4": ("diffusion_sample", [*DP_DDIM10, "--policy.n_action_steps=4"]),
-}
-ALL_POLICIES = {**POLICIES, **TUNING}
-EVAL_SEED = 100000
-# (a, b, condition) reported as paired differences on the same seeds: the issue's goals, then the tuned variants.
+DEFAULT = [
+    "tdp",
+    "tdp_ddim10",
+    "tdp_warm_start",
+    "diffusion",
+    "diffusion_ddim2",
+    "diffusion_ddpm100",
+    "diffusion_n4",
+    "tdp_n4",
+    "tdp_stream_only",
+    "tdp_open_loop_stream",
+    "tdp_diffusion_only",
+]
+LONG = ["tdp", "tdp_ddim10", "diffusion", "diffusion_n4", "diffusion_ddpm100"]
+# (a, b, condition) reported as paired differences on the same seeds.
 COMPARISONS = [
     ("tdp", "diffusion", "clean"),
     ("tdp", "tdp_ddim10", "clean"),
     ("diffusion_ddim2", "diffusion", "clean"),
     ("tdp", "diffusion", "disturbed"),
+    ("tdp", "diffusion_n4", "clean"),
+    ("tdp", "diffusion_n4", "disturbed"),
+    ("tdp", "diffusion_ddpm100", "clean"),
+    ("tdp", "diffusion_ddpm100", "disturbed"),
     ("tdp_warm_start", "diffusion", "disturbed"),
     ("tdp_warm_start", "tdp_ddim10", "clean"),
     ("tdp_stream_only", "diffusion", "clean"),
@@ -148,6 +162,15 @@ COMPARISONS = [
     ("tdp_warm_start", "diffusion_n4", "disturbed"),
     ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
     ("tdp_open_loop_stream", "tdp", "disturbed"),
+    # boundary inits against the paper's (DDIM-2 from noise) on the same weights
+    ("tdp_warm_start_0.25", "tdp", "clean"),
+    ("tdp_warm_start_0.25", "tdp", "disturbed"),
+    ("tdp_ddpm2", "tdp", "clean"),
+    ("tdp_eta1", "tdp", "clean"),
+    ("tdp_one_step", "tdp_distilled_ddim2", "clean"),
+    ("tdp_one_step", "tdp_distilled_ddim2", "disturbed"),
+    ("tdp_one_step", "tdp_distilled_ddim10", "clean"),
+    ("tdp_sample", "tdp", "clean"),
     # tuning pass: each tuned run against its untuned self, then the tuned policies against each other
     ("tdp_sigma0_0.2", "tdp", "clean"),
     ("tdp_sigma0_0.2", "tdp", "disturbed"),
@@ -165,187 +188,44 @@ COMPARISONS = [
 ]
 
 
-def train_args(run: str, tier: Tier, data: Path, out: Path) -> list[str]:
-    kind, run_overrides = RUNS[run]
-    widths = "[" + ",".join(map(str, tier.widths)) + "]"
-    common = [
-        f"--policy.type={kind}",
-        f"--policy.down_dims={widths}",
-        f"--policy.optimizer_lr={tier.lr}",
-        f"--policy.scheduler_warmup_steps={tier.warmup}",
-        f"--policy.device={tier.device}",
-        "--policy.push_to_hub=false",
-        f"--policy.normalization_mapping={NORMALIZATION}",
-        "--dataset.repo_id=local/pusht_state",
-        f"--dataset.root={data}",
-        f"--steps={tier.steps}",
-        f"--batch_size={tier.batch_size}",
-        f"--num_workers={tier.num_workers}",
-        f"--save_freq={tier.steps}",
-        f"--log_freq={max(1, tier.steps // 20)}",
-        "--seed=1000",
-        f"--output_dir={out}",
-    ]
-    if kind == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
-        common += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-    return common + run_overrides
+def train_common(run: Run, tier: Tier) -> list[str]:
+    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
+    if run.policy_type == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
+        args += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
+    return args
 
 
-def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
-    env_args = (
-        [
-            "--env.type=pusht_disturbed",
-            f"--env.kick_first_step={tier.kick_first_step}",
-            f"--env.kick_last_step={tier.kick_last_step}",
-        ]
-        if disturbed
-        else ["--env.type=pusht"]
-    )
-    cmd = [
-        str(BIN / "lerobot-eval"),
-        f"--policy.path={checkpoint}",
-        *overrides,
-        *env_args,
-        "--env.obs_type=environment_state_agent_pos",
-        f"--env.episode_length={tier.episode_length}",
-        f"--eval.n_episodes={tier.eval_episodes}",
-        f"--eval.batch_size={tier.eval_episodes}",
-        "--eval.use_async_envs=false",
-        "--eval.recording=true",
-        f"--policy.device={tier.device}",
-        f"--seed={EVAL_SEED}",
-        f"--output_dir={out}",
-    ]
-    return eval_scores(cmd, out, tier.eval_episodes)
+def make_spec(obs: str) -> BenchmarkSpec:
+    collect_obs, env_obs = OBS[obs]
 
+    def conditions(tier: Tier) -> dict[str, list[str]]:
+        kicks = [f"--env.{k}={v}" for k, v in tier.extra.items() if k.startswith("kick_")]
+        common = [f"--env.obs_type={env_obs}"]
+        return {"clean": ["--env.type=pusht", *common], "disturbed": ["--env.type=pusht_disturbed", *common, *kicks]}
 
-def comparison_pool(results: dict, compare_with: Path | None) -> tuple[dict, list[tuple[str, str, str]]]:
-    """This run's policies plus those of ``compare_with`` (checked to share the eval seeds and episode count),
-    and the COMPARISONS that involve at least one policy of this run."""
-    pool = results
-    if compare_with is not None:
-        other = json.loads(Path(compare_with).read_text())
-        for key in ("eval_seed", "eval_episodes", "episode_length"):
-            if other["budget"].get(key) != results["budget"][key]:
-                raise ValueError(
-                    f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
-                    f"{results['budget'][key]!r}; paired comparisons need the same seeds."
-                )
-        pool = {**results, "policies": {**other["policies"], **results["policies"]}}
-    pairs = [p for p in COMPARISONS if p[0] in results["policies"] or p[1] in results["policies"]]
-    return pool, pairs
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
-    parser.add_argument("--work_dir", type=Path, default=None, help="default outputs/benchmark/pusht_<tier>")
-    parser.add_argument("--results", type=Path, default=None, help="default examples/results/pusht_<tier>.json")
-    parser.add_argument(
-        "--compare_with",
-        type=Path,
-        default=None,
-        help="results file of the same tier and eval seeds whose policies join the paired comparisons",
-    )
-    parser.add_argument(
-        "--policies",
-        default=",".join(POLICIES),
-        help="comma-separated names from " + ",".join(ALL_POLICIES) + " (default: all but the tuning pass)",
-    )
-    args = parser.parse_args()
-    tier = TIERS[args.tier]
-    names = args.policies.split(",")
-    unknown = sorted(set(names) - set(ALL_POLICIES))
-    if unknown:
-        parser.error(f"unknown policies {unknown}; choose from {list(ALL_POLICIES)}")
-    work = args.work_dir or Path("outputs/benchmark") / f"pusht_{args.tier}"
-    results_path = args.results or Path("examples/results") / f"pusht_{args.tier}.json"
-    started = time.time()
-
-    data = work / "data"
-    if not (data / "meta" / "collection.json").exists():
-        run_cli(
-            [
-                str(BIN / "lerobot-tdp-collect"),
-                "--task=pusht",
-                "--obs_type=state",
-                f"--num_episodes={tier.episodes}",
-                "--seed=0",
-                f"--root={data}",
-                "--num_workers=2",
-                "--overwrite=true",
-            ],
-            work / "collect.log",
-        )
-    collection = json.loads((data / "meta" / "collection.json").read_text())
-
-    runs = {}
-    for run in sorted({ALL_POLICIES[n][0] for n in names}):
-        out = work / "train" / run
-        checkpoint = out / "checkpoints" / f"{tier.steps:06d}" / "pretrained_model"
-        log_path = work / "train" / f"{run}.log"
-        if not checkpoint.exists():
-            if out.exists():
-                raise FileExistsError(f"{out} holds an unfinished run; remove it or finish it with --resume=true.")
-            t0 = time.time()
-            _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(run, tier, data, out)], log_path)
-            (work / "train" / f"{run}.json").write_text(json.dumps({"wall_s": time.time() - t0, "peak_rss_mb": peak}))
-        stats = json.loads((work / "train" / f"{run}.json").read_text())
-        runs[run] = {"checkpoint": checkpoint, "samples_per_s": train_samples_per_s(log_path.read_text()), **stats}
-        print(
-            f"[{run}] trained: {runs[run]['samples_per_s']:.0f} samples/s, {stats['wall_s'] / 60:.1f} min", flush=True
-        )
-
-    policies = {}
-    for name in names:
-        run, overrides = ALL_POLICIES[name]
-        checkpoint = runs[run]["checkpoint"]
-        entry = {"train_run": run, "train_overrides": RUNS[run][1], "eval_overrides": overrides}
-        for condition in ("clean", "disturbed"):
-            out = work / "eval" / f"{name}_{condition}"
-            if out.exists():
-                shutil.rmtree(out)
-            entry[condition] = evaluate(checkpoint, overrides, tier, condition == "disturbed", out)
-        entry["latency_ms"] = checkpoint_tick_latency(checkpoint, overrides, INPUT_SHAPES, tier.latency_ticks)
-        entry["train_samples_per_s"] = runs[run]["samples_per_s"]
-        entry["train_peak_rss_mb"] = runs[run]["peak_rss_mb"]
-        policies[name] = entry
-        print(
-            f"[{name}] clean {entry['clean']}  disturbed {entry['disturbed']}  latency {entry['latency_ms']}",
-            flush=True,
-        )
-
-    lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
-    results = {
-        "command": shlex.join([Path(sys.executable).name, *sys.argv]),
-        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
-        "date": time.strftime("%Y-%m-%d"),
-        "dataset": {
-            "task": "pusht",
-            "obs_type": "state",
-            "episodes": len(lengths),
-            "frames": int(sum(lengths)),
-            "expert_attempts": collection["attempts"],
-            "seed": collection["seed"],
-        },
-        "budget": {
-            **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
-            "widths": list(tier.widths),
-            "eval_seed": EVAL_SEED,
-            "wall_min": (time.time() - started) / 60,
-        },
-        "policies": policies,
-    }
-    comparisons = comparisons_table(*comparison_pool(results, args.compare_with))
-    write_results(results, results_path, extra_markdown=comparisons)
-    print(
-        "\n"
-        + markdown_table(results)
-        + "\n\n"
-        + comparisons
-        + f"\n\nwrote {results_path} and {results_path.with_suffix('.md')}"
+    return BenchmarkSpec(
+        name="pusht" if obs == "state" else "pusht_image",
+        collect_args=["--task=pusht", f"--obs_type={collect_obs}"],
+        dataset_repo_id=f"local/pusht_{collect_obs}",
+        runs=RUNS,
+        variants=VARIANTS,
+        default_variants=DEFAULT,
+        conditions=conditions,
+        tiers=TIERS if obs == "state" else IMAGE_TIERS,
+        comparisons=COMPARISONS,
+        train_common=train_common,
+        description=__doc__,
     )
 
 
 if __name__ == "__main__":
-    main()
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--obs", choices=sorted(OBS), default="state")
+    known, rest = pre.parse_known_args()
+    spec = make_spec(known.obs)
+    if known.obs == "image" and not any(a.startswith("--policies") for a in rest):
+        rest.append("--policies=tdp,tdp_ddim10,diffusion,diffusion_n4")
+    tier = next((a.split("=", 1)[1] for a in rest if a.startswith("--tier=")), "cpu")
+    if tier == "cpu_long" and not any(a.startswith("--policies") for a in rest):
+        rest.append("--policies=" + ",".join(LONG))
+    main(spec, rest)

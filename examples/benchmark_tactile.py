@@ -1,68 +1,41 @@
-"""Does touch help? TDP on the tactile grasp task with and without ``observation.tactile``, same data and budget,
-clean and disturbed, through the real CLIs.
+"""Does touch help, and does TDP beat Diffusion Policy given the same touch? The tactile grasp task, through the
+real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
-    python examples/benchmark_tactile.py --tier=cpu      # ~75 min on 2 CPU cores
-    python examples/benchmark_tactile.py --tier=smoke    # a minute; what the test suite runs
+    python examples/benchmark_tactile.py --tier=cpu          # 4 runs, 100 seeds clean + disturbed (~2.5 h, 2 cores)
+    python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
+    python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
-Collects (or reuses) tactile-expert demos with ``lerobot-tdp-collect --task=tactile_grasp``, trains ``tdp``
-twice with ``lerobot-train`` (the second with ``--policy.drop_input_features='["observation.tactile"]'``,
-otherwise identical: dataset, steps, batch, seed, widths), evaluates both with ``lerobot-eval
---env.type=tactile_grasp`` on the same seeds, without and with the disturbance (a downward pull during the
-lift). LeRobot's Diffusion Policy is not run here: it reads only ``observation.state``,
-``observation.environment_state`` and images, so on this task it would be tactile-blind by construction.
-Results: ``examples/results/tactile_grasp_<tier>.json`` and ``.md``.
+Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``, recovery perturbations
+included), steps, batch, seed, LR schedule and widths:
+
+- ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README);
+- ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
+- ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
+  and images, so it trains on a copy of the data with the tactile vector as ``observation.environment_state``
+  (``lerobot-tdp-convert``, per-channel statistics as TDP's) and is evaluated with
+  ``--env.environment_state=tactile``;
+- ``diffusion``: LeRobot's Diffusion Policy without touch. It refuses to run without an image or an environment
+  state, so it gets the proprioception a second time as ``observation.environment_state`` (no information beyond
+  the state; ``--env.environment_state=agent_pos``).
+
+Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
+seed's hidden crush force) and reported as ``pc_crushed``.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import platform
-import shlex
-import shutil
-import sys
-import time
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from lerobot_tdp.benchmarks import (
-    checkpoint_tick_latency,
-    eval_scores,
-    markdown_table,
-    run_cli,
-    train_samples_per_s,
-    write_results,
-)
+import numpy as np
 
-BIN = Path(sys.executable).parent
-EVAL_SEED = 100000
-# Trained runs: name → extra lerobot-train flags. Evaluated policies: name → (run, extra lerobot-eval flags);
-# inference variants reuse the run's weights.
-RUNS = {"tdp": [], "tdp_no_tactile": ['--policy.drop_input_features=["observation.tactile"]']}
-POLICIES = {
-    "tdp": ("tdp", []),
-    "tdp_warm_start": ("tdp", ["--policy.boundary_init=warm_start"]),
-    "tdp_stream_only": ("tdp", ["--policy.inference_mode=stream_only"]),
-    "tdp_no_tactile": ("tdp_no_tactile", []),
-    "tdp_no_tactile_warm_start": ("tdp_no_tactile", ["--policy.boundary_init=warm_start"]),
-}
-INPUT_SHAPES = {"observation.state": (8,), "observation.tactile": (2304,)}
+from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
 
-
-@dataclass
-class Tier:
-    episodes: int
-    steps: int
-    batch_size: int
-    widths: tuple[int, ...]
-    lr: float
-    warmup: int
-    eval_episodes: int
-    episode_length: int = 300
-    num_workers: int = 1
-    latency_ticks: int = 400
-
+NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
+# The force-aware action scale: the squeeze (action[3]) and the last commanded squeeze (state[7]) in signed log.
+SIGNED_LOG = ['--policy.signed_log_features={"action": [3], "observation.state": [7]}', "--policy.signed_log_scale=0.1"]
+TDP_BEST = [*SIGNED_LOG]  # the configuration chosen on validation seeds (README, tactile)
+BLIND = ['--policy.drop_input_features=["observation.tactile"]']
+PERTURB = ["--perturb_scale=1.0"]
 
 TIERS = {
     "smoke": Tier(
@@ -77,135 +50,104 @@ TIERS = {
         num_workers=0,
         latency_ticks=16,
     ),
-    "cpu": Tier(episodes=150, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=50),
+    "cpu": Tier(episodes=300, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
 }
+RUNS = {
+    "tdp": Run("tdp", TDP_BEST),
+    "tdp_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
+    "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
+    "diffusion": Run("diffusion", dataset="state_as_env_state"),
+    "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
+    "tdp_conv": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=conv"]),
+    "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
+    "tdp_linear_force": Run("tdp", ["--policy.tactile_encoder=mlp"]),
+}
+DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
+TOUCH_AS_ENV = ["--env.environment_state=tactile"]
+STATE_AS_ENV = ["--env.environment_state=agent_pos"]
+VARIANTS = {
+    "tdp": Variant("tdp"),
+    "tdp_no_tactile": Variant("tdp_no_tactile"),
+    "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
+    "diffusion": Variant("diffusion", DP_DDIM10, STATE_AS_ENV),
+    "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
+    "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
+    "tdp_mlp": Variant("tdp_mlp"),
+    "tdp_conv": Variant("tdp_conv"),
+    "tdp_pca": Variant("tdp_pca"),
+    "tdp_linear_force": Variant("tdp_linear_force"),
+}
+COMPARISONS = [
+    ("tdp", "tdp_no_tactile", "clean"),
+    ("tdp", "tdp_no_tactile", "disturbed"),
+    ("tdp", "diffusion_tactile", "clean"),
+    ("tdp", "diffusion_tactile", "disturbed"),
+    ("diffusion_tactile", "diffusion", "clean"),
+    ("diffusion_tactile", "diffusion", "disturbed"),
+    ("tdp", "diffusion", "clean"),
+    ("tdp", "diffusion", "disturbed"),
+    ("tdp_conv", "tdp_mlp", "clean"),
+    ("tdp_pca", "tdp_mlp", "clean"),
+    ("tdp_mlp", "tdp_linear_force", "clean"),
+]
 
 
-def train_args(tier: Tier, data: Path, out: Path) -> list[str]:
-    widths = "[" + ",".join(map(str, tier.widths)) + "]"
-    return [
-        "--policy.type=tdp",
-        f"--policy.down_dims={widths}",
-        f"--policy.optimizer_lr={tier.lr}",
-        f"--policy.scheduler_warmup_steps={tier.warmup}",
-        "--policy.device=cpu",
-        "--policy.push_to_hub=false",
-        "--dataset.repo_id=local/tactile_grasp_state",
-        f"--dataset.root={data}",
-        f"--steps={tier.steps}",
-        f"--batch_size={tier.batch_size}",
-        f"--num_workers={tier.num_workers}",
-        f"--save_freq={tier.steps}",
-        f"--log_freq={max(1, tier.steps // 20)}",
-        "--seed=1000",
-        f"--output_dir={out}",
-    ]
+def train_common(run: Run, tier: Tier) -> list[str]:
+    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
+    if run.policy_type == "diffusion":  # DP at the horizon TDP streams over (LeRobot's default is 64 / 32)
+        args += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
+    return args
 
 
-def evaluate(checkpoint: Path, overrides: list[str], tier: Tier, disturbed: bool, out: Path) -> dict:
-    cmd = [
-        str(BIN / "lerobot-eval"),
-        f"--policy.path={checkpoint}",
-        *overrides,
-        "--env.type=tactile_grasp",
-        f"--env.disturbance={str(disturbed).lower()}",
-        f"--env.episode_length={tier.episode_length}",
-        f"--eval.n_episodes={tier.eval_episodes}",
-        f"--eval.batch_size={tier.eval_episodes}",
-        "--eval.use_async_envs=false",
-        "--eval.recording=true",
-        "--policy.device=cpu",
-        f"--seed={EVAL_SEED}",
-        f"--output_dir={out}",
-    ]
-    return eval_scores(cmd, out, tier.eval_episodes)
+def conditions(tier: Tier) -> dict[str, list[str]]:
+    return {"clean": ["--env.type=tactile_grasp"], "disturbed": ["--env.type=tactile_grasp", "--env.disturbance=true"]}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--tier", choices=sorted(TIERS), default="cpu")
-    parser.add_argument("--work_dir", type=Path, default=None, help="default: outputs/benchmark_tactile_<tier>")
-    parser.add_argument("--output", type=Path, default=None, help="default: examples/results/tactile_grasp_<tier>.json")
-    args = parser.parse_args()
-    tier = TIERS[args.tier]
-    work = args.work_dir or Path(f"outputs/benchmark_tactile_{args.tier}")
-    output = args.output or Path(f"examples/results/tactile_grasp_{args.tier}.json")
-    start = time.time()
+def touch_as_env_state(src: Path, dst: Path) -> None:
+    from lerobot_tdp.dataset_tools import as_environment_state
 
-    data = work / "data"
-    if not (data / "meta" / "collection.json").exists():
-        run_cli(
-            [
-                str(BIN / "lerobot-tdp-collect"),
-                "--task=tactile_grasp",
-                "--obs_type=state",
-                f"--num_episodes={tier.episodes}",
-                "--seed=0",
-                f"--root={data}",
-                "--num_workers=2",
-                "--overwrite=true",
-            ],
-            work / "collect.log",
-        )
-    collection = json.loads((data / "meta" / "collection.json").read_text())
+    as_environment_state(src, dst, "observation.tactile", overwrite=True)
 
-    runs = {}
-    for name, extra in RUNS.items():
-        out = work / "train" / name
-        log_path = work / "train" / f"{name}.log"
-        checkpoint = out / "checkpoints" / "last" / "pretrained_model"
-        if not checkpoint.exists():
-            shutil.rmtree(out, ignore_errors=True)
-            _, peak = run_cli([str(BIN / "lerobot-train"), *train_args(tier, data, out), *extra], log_path)
-            (work / "train" / f"{name}.peak_mb").write_text(f"{peak:.0f}")
-        print(f"[{time.time() - start:6.0f}s] trained {name}", flush=True)
-        runs[name] = {
-            "checkpoint": checkpoint,
-            "train_samples_per_s": train_samples_per_s(log_path.read_text()),
-            "train_peak_memory_mb": float((work / "train" / f"{name}.peak_mb").read_text()),
-            "lerobot_train_overrides": extra,
-        }
 
-    policies = {}
-    for name, (run_name, overrides) in POLICIES.items():
-        run = runs[run_name]
-        scores = {}
-        for mode in ("clean", "disturbed"):
-            eval_dir = work / "eval" / f"{name}_{mode}"
-            shutil.rmtree(eval_dir, ignore_errors=True)
-            scores[mode] = evaluate(run["checkpoint"], overrides, tier, mode == "disturbed", eval_dir)
-            print(f"[{time.time() - start:6.0f}s] {name} {mode}: {scores[mode]}", flush=True)
-        policies[name] = {
-            **scores,
-            "latency_ms": checkpoint_tick_latency(run["checkpoint"], overrides, INPUT_SHAPES, tier.latency_ticks),
-            **{k: v for k, v in run.items() if k != "checkpoint"},
-            "lerobot_eval_overrides": overrides,
-        }
+def state_as_env_state(src: Path, dst: Path) -> None:
+    from lerobot_tdp.dataset_tools import as_environment_state
 
-    results = {
-        "command": shlex.join([Path(sys.executable).name, *sys.argv]),
-        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores",
-        "date": time.strftime("%Y-%m-%d"),
-        "dataset": {
-            "task": "tactile_grasp",
-            "obs_type": "state",
-            "episodes": tier.episodes,
-            "expert_attempts": collection["attempts"],
-            "seed": 0,
-        },
-        "budget": {
-            **asdict(tier),
-            "matched": "same dataset, steps, batch, seed, LR schedule and widths; the only "
-            "difference is observation.tactile removed from the inputs of the tdp_no_tactile run",
-        },
-        "eval": {"seed": EVAL_SEED, "episodes": tier.eval_episodes},
-        "policies": policies,
-        "wall_clock_min": (time.time() - start) / 60,
-    }
-    write_results(results, output)
-    output.with_suffix(".md").write_text(markdown_table(results) + "\n")
-    print(markdown_table(results))
+    as_environment_state(src, dst, "observation.state", keep_source=True, overwrite=True)
 
+
+def crushed_episodes(recordings: Path, seed: int, episodes: int) -> dict[str, list]:
+    """Per episode (one env per seed, as lerobot-eval batches them): was the peak commanded squeeze above that
+    seed's hidden crush force (the env's own rule)? Read from the recorded actions."""
+    import pandas as pd
+
+    from lerobot_tdp.envs.tactile_grasp import GRIP_RANGE, TactileGraspEnv
+
+    env = TactileGraspEnv(render_mode=None)
+    crushed = []
+    for i in range(episodes):
+        root = next(recordings.rglob(f"env_{i}")) if episodes > 1 else next(recordings.rglob("meta")).parent
+        frames = pd.concat([pd.read_parquet(f, columns=["action"]) for f in sorted(root.glob("data/*/*.parquet"))])
+        peak = float(np.clip(np.stack(frames["action"].to_numpy())[:, 3], *GRIP_RANGE).max())
+        env.reset(seed=seed + i)
+        crushed.append(peak > env.hidden.crush_force)
+    return {"crushed": crushed}
+
+
+SPEC = BenchmarkSpec(
+    name="tactile_grasp",
+    collect_args=["--task=tactile_grasp", "--obs_type=state", *PERTURB],
+    dataset_repo_id="local/tactile_grasp_state",
+    runs=RUNS,
+    variants=VARIANTS,
+    default_variants=["tdp", "tdp_no_tactile", "diffusion_tactile", "diffusion"],
+    conditions=conditions,
+    tiers=TIERS,
+    comparisons=COMPARISONS,
+    derived_datasets={"touch_as_env_state": touch_as_env_state, "state_as_env_state": state_as_env_state},
+    train_common=train_common,
+    episode_metrics=crushed_episodes,
+    description=__doc__,
+)
 
 if __name__ == "__main__":
-    main()
+    main(SPEC)

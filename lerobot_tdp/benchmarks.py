@@ -19,12 +19,13 @@ LATENCY_KEYS = ("mean", "p99", "max")
 
 
 # ---- running the CLIs -------------------------------------------------------------------------------------
-def run_cli(cmd: list[str], log_path: Path) -> tuple[str, float]:
-    """Run a CLI offline, writing its output to ``log_path``; return the output and the child's peak RSS (MB).
-    A non-zero exit raises with the command and the log's tail."""
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+def run_cli(cmd: list[str], log_path: Path, env: dict | None = None, mode: str = "w") -> tuple[str, float]:
+    """Run a CLI offline (``env``: the child's environment, default this one), writing its output to ``log_path``
+    (``mode="a"`` appends); return the output and the child's peak RSS (MB). A non-zero exit raises with the
+    command and the log's tail."""
+    env = {**(env or os.environ), "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
     log_path.parent.mkdir(parents=True, exist_ok=True)
-    with open(log_path, "w") as log:
+    with open(log_path, mode) as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
         _, status, usage = os.wait4(proc.pid, 0)
     output = log_path.read_text()
@@ -34,10 +35,10 @@ def run_cli(cmd: list[str], log_path: Path) -> tuple[str, float]:
     return output, usage.ru_maxrss / 1024
 
 
-def eval_scores(eval_cmd: list[str], out: Path, n_episodes: int) -> dict[str, float]:
+def eval_scores(eval_cmd: list[str], out: Path, n_episodes: int, env: dict | None = None) -> dict[str, float]:
     """Run a ``lerobot-eval`` command that evaluates ``n_episodes`` in one batch with
     ``--eval.recording=true --output_dir=out``; return its scores with the mean steps to success."""
-    run_cli(eval_cmd, out.with_suffix(".log"))
+    run_cli(eval_cmd, out.with_suffix(".log"), env=env)
     info = json.loads((out / "eval_info.json").read_text())
     recording = next(out.rglob("meta/info.json")).parent.parent
     if n_episodes > 1:
@@ -79,12 +80,10 @@ def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
     }
 
 
-def checkpoint_tick_latency(
-    checkpoint: Path, overrides: list[str], input_shapes: dict[str, tuple], ticks: int
-) -> dict[str, float]:
-    """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU), with the same
-    ``--policy.*`` overrides lerobot-eval got, plus every tick's ms under ``ticks_ms`` (for histograms).
-    Inputs the policy does not use are ignored by it."""
+def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], ticks: int) -> dict[str, float]:
+    """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU, random normalised inputs of
+    the shapes its config lists), with the same ``--policy.*`` overrides lerobot-eval got, plus every tick's ms
+    under ``ticks_ms`` (for histograms)."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class
 
@@ -93,6 +92,7 @@ def checkpoint_tick_latency(
     config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=cli)
     config.device = "cpu"
     policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
+    input_shapes = {key: tuple(ft.shape) for key, ft in config.input_features.items()}
     seconds, _ = tick_latencies(policy, input_shapes, ticks)
     summary = {k: v for k, v in summarise_ms(seconds).items() if k in LATENCY_KEYS}
     return {**summary, "ticks_ms": [round(float(s) * 1e3, 4) for s in seconds]}
@@ -239,20 +239,28 @@ def validate_results(results: dict) -> None:
 
 
 def markdown_table(results: dict) -> str:
+    """The scores table; extra per-episode rates every policy has (``pc_<metric>``, e.g. ``pc_crushed``) get a
+    column per condition after the success columns."""
+
     def fmt(x, digits=1):
         return "–" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
+    entries = list(results["policies"].values())
+    extra = sorted(k for k in entries[0]["clean"] if k.startswith("pc_") and k != "pc_success"
+                   and all(k in e["clean"] and k in e["disturbed"] for e in entries))  # fmt: skip
+    extra_heads = "".join(f" clean {k[3:]} % | disturbed {k[3:]} % |" for k in extra)
     lines = [
         "| policy | clean success % | clean avg max reward | clean steps to success | disturbed success % "
-        "| disturbed avg max reward | tick latency mean / p99 / max (ms) | train samples/s |",
-        "|---|---|---|---|---|---|---|---|",
+        f"| disturbed avg max reward |{extra_heads} tick latency mean / p99 / max (ms) | train samples/s |",
+        "|---|---|---|---|---|---|" + "---|---|" * len(extra) + "---|---|",
     ]
     for name, e in results["policies"].items():
         c, d, lat = e["clean"], e["disturbed"], e["latency_ms"]
+        extra_cells = "".join(f" {fmt(c[k])} | {fmt(d[k])} |" for k in extra)
         lines.append(
             f"| {name} | {fmt(c['pc_success'])} | {fmt(c['avg_max_reward'], 3)} | {fmt(c['mean_steps_success'])} "
-            f"| {fmt(d['pc_success'])} | {fmt(d['avg_max_reward'], 3)} "
-            f"| {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} "
+            f"| {fmt(d['pc_success'])} | {fmt(d['avg_max_reward'], 3)} |{extra_cells}"
+            f" {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} "
             f"| {fmt(e['train_samples_per_s'], 0)} |"
         )
     return "\n".join(lines)

@@ -146,33 +146,55 @@ def _load_example(name):
 
 
 def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_path):
+    from lerobot_tdp.benchmark_runner import train_args
+
     bench = _load_example("benchmark_pusht")
-    assert {run for run, _ in bench.ALL_POLICIES.values()} == set(bench.RUNS)
-    tier = bench.TIERS["cpu"]
-    base = {kind: bench.train_args(kind, tier, tmp_path / "data", tmp_path / "out") for kind in ("tdp", "diffusion")}
-    for run, (kind, overrides) in bench.RUNS.items():
-        args = bench.train_args(run, tier, tmp_path / "data", tmp_path / "out")
-        assert args == base[kind] + overrides, run
+    spec = bench.make_spec("state")
+    assert {v.run for v in spec.variants.values()} == set(spec.runs)
+    tier = spec.tiers["cpu"]
+    base = {k: train_args(spec, spec.runs[k], tier, tmp_path / "data", tmp_path / "out") for k in ("tdp", "diffusion")}
+    for name, run in spec.runs.items():
+        args = train_args(spec, run, tier, tmp_path / "data", tmp_path / "out")
+        assert args == base[run.policy_type] + run.train_args, name
     assert "--policy.horizon=16" in base["diffusion"] and "--policy.n_action_steps=8" in base["diffusion"]
-    assert bench.train_args("tdp_sigma0_0.2", tier, tmp_path, tmp_path)[-1] == "--policy.sigma0=0.2"
-    assert not set(bench.TUNING) & set(bench.POLICIES)  # the default run trains only tdp and diffusion
+    assert train_args(spec, spec.runs["tdp_sigma0_0.2"], tier, tmp_path, tmp_path)[-1] == "--policy.sigma0=0.2"
+    assert {spec.variants[v].run for v in spec.default_variants} == {"tdp", "diffusion"}  # the default run trains two
+    long = spec.tiers["cpu_long"]
+    assert long.steps == 12000 and long.curve_steps == (3000, 6000) and long.eval_episodes == 200
+    assert "--save_freq=3000" in train_args(spec, spec.runs["tdp"], long, tmp_path, tmp_path)
 
 
 def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
-    bench = _load_example("benchmark_pusht")
-    budget = {"eval_seed": bench.EVAL_SEED, "eval_episodes": 2, "episode_length": 300}
+    from lerobot_tdp.benchmark_runner import SEEDS, comparison_pool
+
+    spec = _load_example("benchmark_pusht").make_spec("state")
+    budget = {"eval_seed": SEEDS["evaluation"], "eval_episodes": 2, "episode_length": 300}
     main = {"budget": budget, **_paired_results([True, True], [False, False])}
     main["policies"] = {"tdp_warm_start": main["policies"]["a"], "diffusion_n4": main["policies"]["b"]}
     tuning = {"budget": budget, "policies": {"tdp_sigma0_0.2_warm_start": main["policies"]["diffusion_n4"]}}
     (tmp_path / "main.json").write_text(json.dumps(main))
-    pool, pairs = bench.comparison_pool(tuning, tmp_path / "main.json")
+    pool, pairs = comparison_pool(spec, tuning, tmp_path / "main.json")
     assert set(pool["policies"]) == {"tdp_warm_start", "diffusion_n4", "tdp_sigma0_0.2_warm_start"}
     assert pairs and all("tdp_sigma0_0.2_warm_start" in p[:2] for p in pairs)  # only pairs this run is part of
     table = comparisons_table(pool, pairs)
     assert "| tdp_sigma0_0.2_warm_start − tdp_warm_start | clean | -100 (" in table
     (tmp_path / "other.json").write_text(json.dumps({**main, "budget": {**budget, "eval_seed": 7}}))
     with pytest.raises(ValueError, match="eval_seed"):
-        bench.comparison_pool(tuning, tmp_path / "other.json")
+        comparison_pool(spec, tuning, tmp_path / "other.json")
+
+
+def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
+    from lerobot_tdp.benchmark_runner import checkpoint_minutes
+
+    log = (
+        "INFO 2026-12-14 10:00:00 ot_train.py:641 step:100 smpl:1K\n"
+        "INFO 2026-12-14 10:10:00 ot_train.py:641 step:3000 smpl:9K\n"
+        "INFO 2026-12-14 10:10:01 ot_train.py:650 Checkpoint policy after step 3000\n"
+        "INFO 2026-12-14 12:00:00 ot_train.py:641 step:3000 smpl:9K\n"  # resumed two hours later
+        "INFO 2026-12-14 12:05:00 ot_train.py:641 step:6000 smpl:18K\n"
+        "INFO 2026-12-14 12:05:01 ot_train.py:650 Checkpoint policy after step 6000\n"
+    )
+    assert checkpoint_minutes(log) == {3000: 10.0, 6000: 15.0}
 
 
 @pytest.mark.e2e

@@ -91,8 +91,11 @@ def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(f
     with torch.no_grad():  # make the EMA differ from the trained weights, as after training
         for p in policy.model.parameters():
             p.add_(0.1 * torch.randn_like(p))
-    cfg = TrainPipelineConfig(dataset=DatasetConfig(repo_id="local/tiny_pusht", root=str(tiny_state_dataset)),
-                              policy=config, output_dir=tmp_path / "run")
+    cfg = TrainPipelineConfig(
+        dataset=DatasetConfig(repo_id="local/tiny_pusht", root=str(tiny_state_dataset)),
+        policy=config,
+        output_dir=tmp_path / "run",
+    )
     policy.save_pretrained(tmp_path / "training_checkpoint")
     policy.push_model_to_hub(cfg)
     (upload,) = fake_hub.uploads
@@ -100,7 +103,7 @@ def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(f
     full = load_file(tmp_path / "training_checkpoint" / "model.safetensors")
     assert set(pushed) == {k for k in full if k.startswith("model.")}  # half the tensors: no ema.* copy
     for key, value in pushed.items():
-        torch.testing.assert_close(value, full["ema.module." + key[len("model."):]])  # ...and they are the EMA's
+        torch.testing.assert_close(value, full["ema.module." + key[len("model.") :]])  # ...and they are the EMA's
     size = (upload["dir"] / "model.safetensors").stat().st_size
     assert size < 0.55 * (tmp_path / "training_checkpoint" / "model.safetensors").stat().st_size
     assert policy.config.use_ema  # the live policy is untouched by the push

@@ -101,9 +101,10 @@ class TactileGraspEnvConfig(EnvConfig):
     taxels: tuple[int, int] = (16, 24)
     # Extra downward pull on the box during the lift (reactivity test).
     disturbance: bool = False
-    # Deliver the tactile vector as observation.environment_state (for LeRobot's Diffusion Policy, which reads
-    # no other low-dimensional input; train it on a dataset converted with lerobot-tdp-convert).
-    tactile_as_environment_state: bool = False
+    # What observation.environment_state holds, for LeRobot's Diffusion Policy (it reads no other low-dimensional
+    # input, and needs one without cameras): None (absent), "tactile" (the tactile vector moved there) or
+    # "agent_pos" (a copy of the proprioception: no touch). Train DP on data converted with lerobot-tdp-convert.
+    environment_state: str | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -119,10 +120,17 @@ class TactileGraspEnvConfig(EnvConfig):
             "tactile": PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,)),
         }
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "tactile": "observation.tactile"}
-        if self.tactile_as_environment_state:
+        if self.environment_state == "tactile":
             self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_tactile,))
             del self.features["tactile"]
             self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
+        elif self.environment_state == "agent_pos":
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(8,))
+            self.features_map["environment_state"] = OBS_ENV_STATE
+        elif self.environment_state is not None:
+            raise ValueError(
+                f"--env.environment_state={self.environment_state!r} is not one of None, 'tactile', 'agent_pos'."
+            )
         if self.obs_type == "pixels_agent_pos":
             for cam in CAMERAS:
                 self.features[f"pixels/{cam}"] = PolicyFeature(
@@ -139,7 +147,7 @@ class TactileGraspEnvConfig(EnvConfig):
             "taxels": tuple(self.taxels),
             "disturbance": self.disturbance,
             "visualization_size": self.visualization_size,
-            "tactile_as_environment_state": self.tactile_as_environment_state,
+            "environment_state": self.environment_state,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):

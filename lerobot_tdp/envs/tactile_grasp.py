@@ -12,8 +12,9 @@ ones LeRobot's ``preprocess_observation`` maps: ``agent_pos`` → ``observation.
 velocity xyz, finger closure, squeeze force), ``tactile`` → ``observation.tactile`` (2 pads × 3 channels ×
 taxels; 2 × 3 × 16 × 24 = 2,304 by default; depth in mm, slip in cm/s), and with ``obs_type="pixels_agent_pos"``
 ``pixels`` → ``observation.images.top`` / ``observation.images.wrist`` (RGB, rendered headless with EGL).
-With ``tactile_as_environment_state=True`` the tactile vector comes as ``environment_state`` (→
-``observation.environment_state``, what LeRobot's Diffusion Policy reads).
+With ``environment_state="tactile"`` the tactile vector comes as ``environment_state`` instead (→
+``observation.environment_state``, what LeRobot's Diffusion Policy reads), with ``"agent_pos"`` a copy of
+the proprioception does (for a DP that must have an environment state but should not get touch).
 Action (4): hand target x, y, z (m) and squeeze force (N; negative opens the fingers).
 """
 
@@ -36,6 +37,7 @@ FPS = 50
 SUBSTEPS = 10  # 10 × 2 ms physics steps per 20 ms control tick
 MAX_EPISODE_STEPS = 300
 OBS_TYPES = ("agent_pos", "pixels_agent_pos")
+ENVIRONMENT_STATES = (None, "tactile", "agent_pos")  # what the observation's "environment_state" holds, if any
 CAMERAS = ("top", "wrist")
 GRAVITY = 9.81
 LIFT_SUCCESS = 0.05  # m the box must rise
@@ -178,7 +180,7 @@ class TactileGraspEnv(gym.Env):
         taxels: tuple[int, int] = (16, 24),
         disturbance: bool = False,
         visualization_size: int = 256,
-        tactile_as_environment_state: bool = False,
+        environment_state: str | None = None,
     ):
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type={obs_type!r} is not one of {OBS_TYPES}.")
@@ -188,8 +190,11 @@ class TactileGraspEnv(gym.Env):
             raise ValueError(f"taxels must be two grid sizes >= 2, got {taxels}.")
         self.obs_type, self.render_mode, self.image_size = obs_type, render_mode, image_size
         self.taxels, self.disturbance, self.visualization_size = tuple(taxels), disturbance, visualization_size
+        if environment_state not in ENVIRONMENT_STATES:
+            raise ValueError(f"environment_state={environment_state!r} is not one of {ENVIRONMENT_STATES}.")
         # LeRobot maps the observation key "environment_state" to observation.environment_state.
-        self.tactile_obs_key = "environment_state" if tactile_as_environment_state else "tactile"
+        self.environment_state = environment_state
+        self.tactile_obs_key = "environment_state" if environment_state == "tactile" else "tactile"
         self.task = self.task_description = TASK_DESCRIPTION
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
         self.data = mujoco.MjData(self.model)
@@ -199,6 +204,8 @@ class TactileGraspEnv(gym.Env):
             "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
             self.tactile_obs_key: spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
         }
+        if environment_state == "agent_pos":
+            obs["environment_state"] = spaces.Box(-np.inf, np.inf, (8,), np.float32)
         if obs_type == "pixels_agent_pos":
             obs["pixels"] = spaces.Dict({c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS})
         self.observation_space = spaces.Dict(obs)
@@ -334,6 +341,8 @@ class TactileGraspEnv(gym.Env):
             "agent_pos": self._proprio(),
             self.tactile_obs_key: self.tactile_readings().reshape(-1).astype(np.float32),
         }
+        if self.environment_state == "agent_pos":
+            obs["environment_state"] = obs["agent_pos"].copy()
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self._camera_images()
         return obs

@@ -1,0 +1,401 @@
+"""One runner for every side-by-side benchmark in ``examples/``: a ``BenchmarkSpec`` per task says which data to
+collect, which ``lerobot-train`` runs to make, which ``lerobot-eval`` variants to score on which conditions, and
+at which budget (``Tier``); ``main(spec)`` does the rest through the real CLIs:
+
+1. collect (or reuse) demonstrations with ``lerobot-tdp-collect`` and derive datasets (e.g. tactile as
+   ``observation.environment_state`` for LeRobot's DP);
+2. train every run the chosen variants need, resumably: a finished run is reused, an interrupted one is resumed
+   from its last checkpoint with ``--resume=true``; checkpoints every ``tier.save_every`` steps;
+3. evaluate every (variant, condition) on the same seeds, batched, and reuse evaluations already on disk; with
+   ``tier.curve_steps`` also at the earlier checkpoints (learning curves, on ``tier.curve_episodes`` seeds);
+4. measure per-tick latency in-process (inputs shaped as each policy's config lists them) and write
+   ``examples/results/<name>_<tier>.json`` + ``.md`` (the schema of ``benchmarks.validate_results``, every
+   episode's outcome, paired-bootstrap comparisons).
+
+Seeds: ``--seeds=evaluation`` (100000+, for claims) or ``--seeds=validation`` (50000+, to choose options on).
+Children run with ``OMP_NUM_THREADS=1``: on 2 cores, one compute thread per process and two data-loading
+workers trained 2.1× faster than LeRobot's default threading (measured on the tactile data).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shlex
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .benchmarks import (
+    checkpoint_tick_latency,
+    comparisons_table,
+    eval_scores,
+    markdown_table,
+    run_cli,
+    train_samples_per_s,
+    write_results,
+)
+
+BIN = Path(sys.executable).parent
+SEEDS = {"evaluation": 100000, "validation": 50000}
+
+
+@dataclass
+class Tier:
+    """A budget, the same for every run of a benchmark."""
+
+    episodes: int
+    steps: int
+    batch_size: int
+    widths: tuple[int, ...]
+    lr: float
+    warmup: int
+    eval_episodes: int  # all in one batch: lerobot 0.6.1's --eval.recording supports a single rollout
+    episode_length: int = 300
+    device: str = "cpu"
+    num_workers: int = 2
+    latency_ticks: int = 400
+    save_every: int | None = None  # checkpoint period (default: only the last step)
+    curve_steps: tuple[int, ...] = ()  # earlier checkpoints to evaluate too (learning curves)
+    curve_episodes: int | None = None  # seeds at those checkpoints (default eval_episodes)
+    extra: dict = field(default_factory=dict)  # task-specific knobs (e.g. kick window)
+
+
+@dataclass
+class Run:
+    """One ``lerobot-train`` run: the policy type, its own flags, and which dataset it trains on."""
+
+    policy_type: str
+    train_args: list[str] = field(default_factory=list)
+    dataset: str = "demos"
+
+
+@dataclass
+class Variant:
+    """One evaluated policy: a run's weights with ``lerobot-eval`` overrides (inference variants need no
+    retraining), and its own env flags per condition when it needs them (e.g. tactile as environment state)."""
+
+    run: str
+    eval_args: list[str] = field(default_factory=list)
+    env_args: list[str] = field(default_factory=list)
+
+
+@dataclass
+class BenchmarkSpec:
+    name: str  # results file: examples/results/<name>_<tier>.json
+    collect_args: list[str]  # lerobot-tdp-collect flags (task, obs type, ...)
+    dataset_repo_id: str
+    runs: dict[str, Run]
+    variants: dict[str, Variant]
+    default_variants: list[str]
+    conditions: Callable[[Tier], dict[str, list[str]]]  # condition → lerobot-eval env flags
+    tiers: dict[str, Tier]
+    comparisons: list[tuple[str, str, str]] = field(default_factory=list)
+    derived_datasets: dict[str, Callable[[Path, Path], None]] = field(default_factory=dict)  # name → (src, dst)
+    # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes) →
+    # {metric: [value per episode]}; each metric's mean (in %) joins the scores as "pc_<metric>".
+    episode_metrics: Callable[[Path, int, int], dict[str, list]] | None = None
+    train_common: Callable[[Run, Tier], list[str]] | None = None  # per-policy-type flags (e.g. DP's horizon)
+    description: str = ""
+
+
+def train_args(spec: BenchmarkSpec, run: Run, tier: Tier, data: Path, out: Path) -> list[str]:
+    widths = "[" + ",".join(map(str, tier.widths)) + "]"
+    args = [
+        f"--policy.type={run.policy_type}",
+        f"--policy.down_dims={widths}",
+        f"--policy.optimizer_lr={tier.lr}",
+        f"--policy.scheduler_warmup_steps={tier.warmup}",
+        f"--policy.device={tier.device}",
+        "--policy.push_to_hub=false",
+        f"--dataset.repo_id={spec.dataset_repo_id}",
+        f"--dataset.root={data}",
+        f"--steps={tier.steps}",
+        f"--batch_size={tier.batch_size}",
+        f"--num_workers={tier.num_workers}",
+        f"--save_freq={tier.save_every or tier.steps}",
+        f"--log_freq={max(1, tier.steps // 40)}",
+        "--seed=1000",
+        f"--output_dir={out}",
+    ]
+    extra = spec.train_common(run, tier) if spec.train_common else []
+    return args + extra + run.train_args
+
+
+def checkpoint_dir(run_dir: Path, step: int) -> Path:
+    return run_dir / "checkpoints" / f"{step:06d}" / "pretrained_model"
+
+
+def child_env() -> dict:
+    return {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+
+def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) -> dict:
+    """Train run ``name`` (or reuse / resume it); return its throughput, wall time and checkpoint times."""
+    out = work / "train" / name
+    log_path = work / "train" / f"{name}.log"
+    stats_path = work / "train" / f"{name}.json"
+    final = checkpoint_dir(out, tier.steps)
+    if not final.exists():
+        started = time.time()
+        last = out / "checkpoints" / "last" / "pretrained_model"
+        if last.exists():  # an interrupted run: continue it
+            cmd = [str(BIN / "lerobot-train"), f"--config_path={last / 'train_config.json'}", "--resume=true"]
+            mode = "a"
+        else:
+            shutil.rmtree(out, ignore_errors=True)
+            cmd = [str(BIN / "lerobot-train"), *train_args(spec, spec.runs[name], tier, data, out)]
+            mode = "w"
+        _, peak = run_cli(cmd, log_path, env=child_env(), mode=mode)
+        previous = json.loads(stats_path.read_text()) if stats_path.exists() else {"wall_s": 0.0}
+        stats = {"wall_s": previous["wall_s"] + time.time() - started, "peak_rss_mb": peak}
+        stats_path.write_text(json.dumps(stats))
+    stats = json.loads(stats_path.read_text())
+    log = log_path.read_text()
+    return {
+        "checkpoint_dir": out,
+        "samples_per_s": train_samples_per_s(log),
+        "checkpoint_wall_min": checkpoint_minutes(log),
+        **stats,
+    }
+
+
+def checkpoint_minutes(train_log: str) -> dict[int, float]:
+    """Wall minutes from a lerobot-train log's first line to each "Checkpoint policy after step N" (the log's own
+    timestamps; a resumed run's pause is not counted)."""
+    stamps = re.findall(r"INFO (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) .*?step:(\d+)", train_log)
+    saved = [int(s) for s in re.findall(r"Checkpoint policy after step (\d+)", train_log)]
+    if not stamps:
+        return {}
+    from datetime import datetime
+
+    times = [(int(step), datetime.fromisoformat(t)) for t, step in stamps]
+    minutes, elapsed, previous = {}, 0.0, None
+    for step, t in times:
+        if previous is not None and step > previous[0]:
+            elapsed += (t - previous[1]).total_seconds() / 60
+        previous = (step, t)
+        for s in saved:
+            if s == step:
+                minutes[s] = elapsed
+    return minutes
+
+
+def evaluate(
+    spec: BenchmarkSpec,
+    variant: str,
+    condition: str,
+    env_args: list[str],
+    checkpoint: Path,
+    tier: Tier,
+    episodes: int,
+    seed: int,
+    out: Path,
+) -> dict:
+    """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` exists."""
+    cached = out / "scores.json"
+    if cached.exists():
+        return json.loads(cached.read_text())
+    shutil.rmtree(out, ignore_errors=True)
+    v = spec.variants[variant]
+    cmd = [
+        str(BIN / "lerobot-eval"),
+        f"--policy.path={checkpoint}",
+        *v.eval_args,
+        *env_args,
+        *v.env_args,
+        f"--env.episode_length={tier.episode_length}",
+        f"--eval.n_episodes={episodes}",
+        f"--eval.batch_size={episodes}",
+        "--eval.use_async_envs=false",
+        "--eval.recording=true",
+        f"--policy.device={tier.device}",
+        f"--seed={seed}",
+        f"--output_dir={out}",
+    ]
+    scores = eval_scores(cmd, out, episodes, env=child_env())
+    if spec.episode_metrics is not None:
+        for metric, values in spec.episode_metrics(out / "recordings", seed, episodes).items():
+            scores["episodes"][metric] = values
+            scores[f"pc_{metric}"] = 100.0 * sum(map(float, values)) / len(values)
+    shutil.rmtree(out / "recordings", ignore_errors=True)  # lengths and metrics are read; videos are not kept
+    cached.write_text(json.dumps(scores))
+    return scores
+
+
+def run_benchmark(
+    spec: BenchmarkSpec,
+    tier_name: str,
+    work: Path,
+    results_path: Path,
+    variants: list[str],
+    seeds: str = "evaluation",
+    compare_with: Path | None = None,
+) -> dict:
+    tier = spec.tiers[tier_name]
+    seed = SEEDS[seeds]
+    started = time.time()
+    data = work / "data"
+    if not (data / "meta" / "collection.json").exists():
+        run_cli(
+            [
+                str(BIN / "lerobot-tdp-collect"),
+                *spec.collect_args,
+                f"--num_episodes={tier.episodes}",
+                "--seed=0",
+                f"--root={data}",
+                "--num_workers=2",
+                "--overwrite=true",
+            ],
+            work / "collect.log",
+            env=child_env(),
+        )
+    collection = json.loads((data / "meta" / "collection.json").read_text())
+    datasets = {"demos": data}
+    for name, derive in spec.derived_datasets.items():
+        target = work / f"data_{name}"
+        if not (target / "meta" / "info.json").exists():
+            derive(data, target)
+        datasets[name] = target
+    print(f"[{time.time() - started:6.0f}s] data ready: {collection['attempts']} attempts", flush=True)
+
+    runs = {}
+    for name in sorted({spec.variants[v].run for v in variants}):
+        runs[name] = train(spec, name, tier, datasets[spec.runs[name].dataset], work)
+        print(
+            f"[{time.time() - started:6.0f}s] trained {name}: {runs[name]['samples_per_s']:.0f} samples/s", flush=True
+        )
+
+    conditions = spec.conditions(tier)
+    policies, curves = {}, {}
+    for name in variants:
+        variant, run = spec.variants[name], runs[spec.variants[name].run]
+        final = checkpoint_dir(run["checkpoint_dir"], tier.steps)
+        entry = {
+            "train_run": variant.run,
+            "train_overrides": spec.runs[variant.run].train_args,
+            "eval_overrides": variant.eval_args,
+        }
+        for condition, env_args in conditions.items():
+            out = work / "eval" / f"{name}_{condition}_{tier.steps}_s{seed}_n{tier.eval_episodes}"
+            entry[condition] = evaluate(spec, name, condition, env_args, final, tier, tier.eval_episodes, seed, out)
+            print(f"[{time.time() - started:6.0f}s] {name} {condition}: {_brief(entry[condition])}", flush=True)
+        latency_cache = work / "eval" / f"{name}_latency.json"
+        if not latency_cache.exists():
+            latency = checkpoint_tick_latency(final, variant.eval_args, tier.latency_ticks)
+            latency_cache.write_text(json.dumps(latency))
+        entry["latency_ms"] = json.loads(latency_cache.read_text())
+        entry["train_samples_per_s"] = run["samples_per_s"]
+        entry["train_peak_rss_mb"] = run["peak_rss_mb"]
+        entry["train_wall_min"] = run["wall_s"] / 60
+        policies[name] = entry
+        if tier.curve_steps:
+            curves[name] = []
+            for step in (*tier.curve_steps, tier.steps):
+                point = {"step": step, "train_wall_min": run["checkpoint_wall_min"].get(step)}
+                episodes = tier.eval_episodes if step == tier.steps else (tier.curve_episodes or tier.eval_episodes)
+                for condition, env_args in conditions.items():
+                    if step == tier.steps:
+                        point[condition] = _summary(entry[condition])
+                        continue
+                    out = work / "eval" / f"{name}_{condition}_{step}_s{seed}_n{episodes}"
+                    ckpt = checkpoint_dir(run["checkpoint_dir"], step)
+                    point[condition] = _summary(
+                        evaluate(spec, name, condition, env_args, ckpt, tier, episodes, seed, out)
+                    )
+                curves[name].append(point)
+                print(f"[{time.time() - started:6.0f}s] curve {name} @ {step}", flush=True)
+
+    lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
+    results = {
+        "command": shlex.join([Path(sys.executable).name, *sys.argv]),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
+        "date": time.strftime("%Y-%m-%d"),
+        "dataset": {
+            "collect": spec.collect_args,
+            "episodes": len(lengths),
+            "frames": int(sum(lengths)),
+            "expert_attempts": collection["attempts"],
+            "seed": collection["seed"],
+            "perturbation": collection.get("perturbation"),
+        },
+        "budget": {
+            **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
+            "widths": list(tier.widths),
+            "eval_seed": seed,
+            "seed_range": seeds,
+            "wall_min": (time.time() - started) / 60,
+        },
+        "policies": policies,
+    }
+    if curves:
+        results["curves"] = curves
+    pool, pairs = comparison_pool(spec, results, compare_with)
+    comparisons = comparisons_table(pool, pairs)
+    write_results(results, results_path, extra_markdown=comparisons)
+    print("\n" + markdown_table(results) + "\n\n" + comparisons + f"\n\nwrote {results_path}", flush=True)
+    return results
+
+
+def _summary(scores: dict) -> dict:
+    return {k: scores[k] for k in ("pc_success", "avg_max_reward", "mean_steps_success")}
+
+
+def _brief(scores: dict) -> str:
+    return f"{scores['pc_success']:.1f} % / {scores['avg_max_reward']:.3f}"
+
+
+def comparison_pool(spec: BenchmarkSpec, results: dict, compare_with: Path | None):
+    """This run's policies plus those of ``compare_with`` (checked to share the eval seeds and episode count),
+    and the spec's comparisons that involve at least one policy of this run."""
+    pool = results
+    if compare_with is not None:
+        other = json.loads(Path(compare_with).read_text())
+        for key in ("eval_seed", "eval_episodes", "episode_length"):
+            if other["budget"].get(key) != results["budget"][key]:
+                raise ValueError(
+                    f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
+                    f"{results['budget'][key]!r}; paired comparisons need the same seeds."
+                )
+        pool = {**results, "policies": {**other["policies"], **results["policies"]}}
+    pairs = [p for p in spec.comparisons if p[0] in results["policies"] or p[1] in results["policies"]]
+    return pool, pairs
+
+
+def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=spec.description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tier", choices=sorted(spec.tiers), default="cpu")
+    parser.add_argument("--work_dir", type=Path, default=None, help=f"default outputs/benchmark/{spec.name}_<tier>")
+    parser.add_argument("--results", type=Path, default=None, help=f"default examples/results/{spec.name}_<tier>.json")
+    parser.add_argument(
+        "--seeds",
+        choices=sorted(SEEDS),
+        default="evaluation",
+        help="evaluation (100000+, for claims) or validation (50000+, to choose options on)",
+    )
+    parser.add_argument(
+        "--compare_with",
+        type=Path,
+        default=None,
+        help="results file on the same seeds whose policies join the paired comparisons",
+    )
+    parser.add_argument(
+        "--policies",
+        default=",".join(spec.default_variants),
+        help="comma-separated names from " + ",".join(spec.variants),
+    )
+    args = parser.parse_args(argv)
+    names = args.policies.split(",")
+    unknown = sorted(set(names) - set(spec.variants))
+    if unknown:
+        parser.error(f"unknown policies {unknown}; choose from {list(spec.variants)}")
+    suffix = args.tier if args.seeds == "evaluation" else f"{args.tier}_validation"
+    work = args.work_dir or Path("outputs/benchmark") / f"{spec.name}_{args.tier}"
+    results = args.results or Path("examples/results") / f"{spec.name}_{suffix}.json"
+    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with)
