@@ -32,25 +32,28 @@ def raw_observation_with_vectors(
     raw_observation: dict, lerobot_features: dict, policy_image_features: dict, convert=None
 ) -> dict:
     """LeRobot's ``raw_observation_to_observation`` (state and images), plus every other ``observation.*``
-    vector: taken from the raw observation under its own key, or built from the feature's ``names``. Each
-    becomes a float32 tensor with a batch dimension, (1, D)."""
+    vector: taken from the raw observation under its own key (an array), or built from the feature's per-value
+    ``names``. Each becomes a float32 tensor with a batch dimension, (1, D)."""
     if convert is None:
         from lerobot.async_inference.helpers import raw_observation_to_observation as convert
-    observation = convert(raw_observation, lerobot_features, policy_image_features)
-    for key, value in raw_observation.items():
+
+    def extra_vector(key: str, ft: dict) -> bool:
+        return key.startswith("observation.") and key != "observation.state" and ft.get("dtype") == "float32"
+
+    # LeRobot's conversion builds every float feature from named values: give it the ones it handles.
+    base = {k: ft for k, ft in lerobot_features.items() if not extra_vector(k, ft)}
+    observation = convert(raw_observation, base, policy_image_features)
+    for key, ft in lerobot_features.items():
+        if not extra_vector(key, ft):
+            continue
+        names = ft.get("names")
+        if key in raw_observation:
+            observation[key] = _batched_vector(key, raw_observation[key])
+        elif isinstance(names, list) and all(n in raw_observation for n in names):
+            observation[key] = _batched_vector(key, [raw_observation[n] for n in names])
+    for key, value in raw_observation.items():  # arrays the client sends under a dataset key it did not declare
         if key.startswith("observation.") and key not in observation and not key.startswith("observation.images"):
             observation[key] = _batched_vector(key, value)
-    for key, ft in lerobot_features.items():
-        names = ft.get("names")
-        if (
-            key in observation
-            or not key.startswith("observation.")
-            or ft.get("dtype") != "float32"
-            or not isinstance(names, list)
-            or not all(n in raw_observation for n in names)
-        ):
-            continue
-        observation[key] = _batched_vector(key, [raw_observation[n] for n in names])
     return observation
 
 
