@@ -62,6 +62,9 @@ class CollectConfig:
     # Probability per tick that a perturbation burst starts, and the burst length range (ticks).
     perturb_prob: float = 0.05
     perturb_ticks: tuple[int, int] = (3, 10)
+    # Which action dimensions a burst changes (default: every dimension the task perturbs), e.g. [0,1,2] for the
+    # tactile grasp's hand only.
+    perturb_dims: list[int] | None = None
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -86,7 +89,10 @@ class CollectConfig:
 
     @property
     def perturbation(self) -> Perturbation:
-        return Perturbation(scale=self.perturb_scale, prob=self.perturb_prob, ticks=tuple(self.perturb_ticks))
+        dims = tuple(self.perturb_dims) if self.perturb_dims is not None else None
+        return Perturbation(
+            scale=self.perturb_scale, prob=self.perturb_prob, ticks=tuple(self.perturb_ticks), dims=dims
+        )
 
 
 def _run_attempt(args: tuple[str, str, int, int, Perturbation]) -> EpisodeRecord:

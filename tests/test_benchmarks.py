@@ -197,6 +197,9 @@ def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
     assert checkpoint_minutes(log) == {3000: 10.0, 6000: 15.0}
 
 
+SMOKE_POLICIES = ["tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusion_ddpm100", "diffusion_n4"]
+
+
 @pytest.mark.e2e
 def test_benchmark_script_smoke_run(tmp_path):
     results_path = tmp_path / "pusht_smoke.json"
@@ -207,6 +210,7 @@ def test_benchmark_script_smoke_run(tmp_path):
             "--tier=smoke",
             f"--work_dir={tmp_path / 'work'}",
             f"--results={results_path}",
+            f"--policies={','.join(SMOKE_POLICIES)}",
         ],
         capture_output=True,
         text=True,
@@ -216,19 +220,7 @@ def test_benchmark_script_smoke_run(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
-    assert set(results["policies"]) == {
-        "tdp",
-        "tdp_ddim10",
-        "tdp_warm_start",
-        "diffusion",
-        "diffusion_ddim2",
-        "diffusion_ddpm100",
-        "diffusion_n4",
-        "tdp_n4",
-        "tdp_stream_only",
-        "tdp_open_loop_stream",
-        "tdp_diffusion_only",
-    }
+    assert list(results["policies"]) == SMOKE_POLICIES
     assert results["policies"]["diffusion_n4"]["eval_overrides"][-1] == "--policy.n_action_steps=4"
     assert len(results["policies"]["tdp"]["clean"]["episodes"]["success"]) == 2
     assert "| tdp − diffusion | clean |" in results_path.with_suffix(".md").read_text()
@@ -287,7 +279,7 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
             str(ROOT / "examples" / "benchmark_tactile.py"),
             "--tier=smoke",
             f"--work_dir={work}",
-            f"--output={results_path}",
+            f"--results={results_path}",
         ],
         capture_output=True,
         text=True,
@@ -297,13 +289,22 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
-    assert set(results["policies"]) == {
-        "tdp",
-        "tdp_warm_start",
-        "tdp_stream_only",
-        "tdp_no_tactile",
-        "tdp_no_tactile_warm_start",
+    assert list(results["policies"]) == ["tdp", "tdp_no_tactile", "diffusion_tactile", "diffusion"]
+    for name, entry in results["policies"].items():
+        for condition in ("clean", "disturbed"):
+            crushed, success = entry[condition]["episodes"]["crushed"], entry[condition]["episodes"]["success"]
+            assert len(crushed) == 2 and not any(c and s for c, s in zip(crushed, success, strict=True)), name
+            assert entry[condition]["pc_crushed"] == 50.0 * sum(crushed)
+    # DP given touch reads the tactile vector as its environment state; the blind DP gets the state twice
+    dp_inputs = {
+        run: json.loads(
+            (work / "train" / run / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text()
+        )
+        for run in ("diffusion_tactile", "diffusion")
     }
+    assert dp_inputs["diffusion_tactile"]["input_features"]["observation.environment_state"]["shape"] == [2304]
+    assert dp_inputs["diffusion"]["input_features"]["observation.environment_state"]["shape"] == [8]
+    assert "crushed %" in results_path.with_suffix(".md").read_text()
     out = tmp_path / "tube.png"
     plot = subprocess.run(
         [

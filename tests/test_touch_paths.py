@@ -33,6 +33,8 @@ def test_perturbation_bursts_change_the_executed_command_only_during_seeded_burs
     assert lengths.min() >= 2  # bursts may abut, so only the lower bound is exact
     with pytest.raises(ValueError, match="perturbation ticks"):
         Perturbation(scale=1.0, ticks=(0, 3))
+    only_hand = PerturbationBursts(Perturbation(scale=1.0, prob=1.0, dims=(0, 1, 2)), shift, seed=0)
+    np.testing.assert_array_equal(only_hand(np.zeros(4)), [10.0, 10.0, 10.0, 0.0])  # the squeeze is left alone
 
 
 @pytest.mark.parametrize("task, obs_type", [("pusht", "state"), ("tactile_grasp", "state")])
@@ -53,7 +55,7 @@ def test_recovery_demonstrations_record_the_expert_label_not_the_executed_comman
         )
     )
     log = json.loads((root / "meta" / "collection.json").read_text())
-    assert log["perturbation"] == {"scale": 1.0, "prob": 0.2, "ticks": [3, 10]}
+    assert log["perturbation"] == {"scale": 1.0, "prob": 0.2, "ticks": [3, 10], "dims": None}
     assert log["episodes"][0]["perturbed_ticks"] > 0
     ds = LeRobotDataset("local/p", root=root)
     actions = np.stack([ds[i]["action"].numpy() for i in range(ds.num_frames)])

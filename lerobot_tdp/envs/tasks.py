@@ -29,6 +29,7 @@ class Perturbation:
     scale: float = 0.0
     prob: float = 0.05
     ticks: tuple[int, int] = (3, 10)
+    dims: tuple[int, ...] | None = None  # action dimensions a burst may change (None: all the task perturbs)
 
     def __post_init__(self):
         if self.scale < 0:
@@ -37,6 +38,8 @@ class Perturbation:
             raise ValueError(f"perturbation prob must be in [0, 1], got {self.prob}.")
         if len(self.ticks) != 2 or not 1 <= self.ticks[0] <= self.ticks[1]:
             raise ValueError(f"perturbation ticks must be (min, max) with 1 <= min <= max, got {self.ticks}.")
+        if self.dims is not None and (not self.dims or any(d < 0 for d in self.dims)):
+            raise ValueError(f"perturbation dims must be None or non-negative action indices, got {self.dims}.")
 
     @property
     def enabled(self) -> bool:
@@ -60,7 +63,14 @@ class PerturbationBursts:
             return action
         self.remaining -= 1
         self.perturbed_ticks += 1
-        return np.asarray(self.apply(action), dtype=action.dtype)
+        perturbed = np.asarray(self.apply(action), dtype=action.dtype)
+        if self.spec.dims is None:
+            return perturbed
+        if max(self.spec.dims) >= action.shape[-1]:
+            raise ValueError(f"perturbation dims {self.spec.dims} exceed the action's {action.shape[-1]} dimensions.")
+        executed = action.copy()
+        executed[list(self.spec.dims)] = perturbed[list(self.spec.dims)]
+        return executed
 
 
 class Task(Protocol):
