@@ -47,7 +47,10 @@ class TDPConfig(PreTrainedConfig):
     # Number of observations (current one and the ones before it) the networks are conditioned on.
     n_obs_steps: int = 2
     # Prediction horizon H_p: a demonstration chunk of H_p actions spans trajectory time τ ∈ [0, 1], so one
-    # control tick advances τ by 1 / (H_p - 1).
+    # control tick advances τ by Δτ = 1 / (H_p - 1). Unlike Diffusion Policy's `horizon`, nothing predicts H_p
+    # actions here (TDP generates one action and streams it): H_p only sets Δτ, i.e. how far the tube has
+    # contracted after j ticks, e^{-k j Δτ}, and which τ the field is trained on. Raising it slows the contraction
+    # per tick (with k fixed); it does not lengthen a chunk (that is n_action_steps).
     horizon: int = 16
     # Execution horizon H_e: ticks between two diffusion re-initialisations (the chunk length).
     n_action_steps: int = 8

@@ -1,10 +1,13 @@
 """Scripted controllers for the tactile grasp task (``lerobot_tdp.envs.tactile_grasp``).
 
 ``TactileGraspExpert`` reads touch: it closes gently until both pads register contact, then lifts in small
-steps and, whenever the pads' slip channels report sliding, stops rising and raises the squeeze by a fixed
-ratio, so it settles just above the force that holds each box. Privileged state is used only for the box's
-position (approach) and its height (whether it still rests on the table). It never sees mass, friction or
-crush force.
+steps; the faster the pads' slip channels say the box slides, the more it raises the squeeze and the less it
+rises, so it settles just above the force that holds each box. Both responses are continuous in the slip speed
+(a squeeze ratio of 1 + 5 % per cm/s above 0.5 cm/s, at most +15 % a tick; the rise fades to 0 at 2 cm/s):
+a bang-bang threshold made the demonstrated action jump between nearly identical observations, which a learned
+policy can only average, and that average (a squeeze that creeps up while nothing slips) crushes the box.
+Privileged state is used only for the box's position (approach) and its height (whether it still rests on the
+table). It never sees mass, friction or crush force.
 
 ``FixedForceGrasp`` is the tactile-blind baseline: the same motion with one constant squeeze force.
 """
@@ -19,8 +22,10 @@ DESCEND_STEP = 0.0025  # m per tick
 LIFT_STEP = 0.001  # m per tick
 OPEN_FORCE = -2.0  # N
 TOUCH_FORCE = 0.3  # N used to close onto the box
-SLIP_THRESHOLD = 1.5  # cm/s of mean taxel slip that counts as sliding (lifting moves at 5 cm/s)
-FORCE_GAIN = 1.1  # squeeze ratio per slipping tick
+SLIP_DEADBAND = 0.5  # cm/s of mean taxel slip below which the box counts as held (contact jitter reads ~0.3)
+SLIP_GAIN = 0.05  # squeeze increase per tick per cm/s of slip above the dead band
+MAX_SQUEEZE_STEP = 0.15  # at most +15 % squeeze per tick
+SLIP_STOP = 2.0  # cm/s of slip at which the hand stops rising (it rises at full speed with no slip)
 ON_TABLE = 0.002  # m of lift below which the box is still resting on the table
 SETTLE_TICKS = 1  # ticks of contact before lifting (a longer wait is a timer the policy cannot observe)
 REGRASP_RISE = 0.008  # m the pads may slide up a resting box before the hand re-grasps it lower
@@ -62,9 +67,8 @@ class _GraspMotion:
                 self.phase = "lift"
         elif self.phase == "lift":
             grip, rise = self.lifting_force(env)
-            if rise:
-                self.z_target = min(GRASP_Z + LIFT_TARGET, self.z_target + LIFT_STEP)
-            elif env.lift < ON_TABLE and hand_z > GRASP_Z + REGRASP_RISE:
+            self.z_target = min(GRASP_Z + LIFT_TARGET, self.z_target + LIFT_STEP * rise)
+            if env.lift < ON_TABLE and hand_z > GRASP_Z + REGRASP_RISE:
                 self.phase = "regrasp"
         xyz = np.array([x, y, self.z_target]) + self.rng.normal(0.0, self.noise_std, 3) * [1, 1, 0.5]
         return np.array([*xyz, grip], dtype=np.float32)
@@ -72,8 +76,8 @@ class _GraspMotion:
     def closing_force(self) -> float:
         raise NotImplementedError
 
-    def lifting_force(self, env) -> tuple[float, bool]:
-        """(squeeze force, whether to keep rising) during the lift."""
+    def lifting_force(self, env) -> tuple[float, float]:
+        """(squeeze force, fraction of the full rise step to take this tick) during the lift."""
         raise NotImplementedError
 
 
@@ -85,11 +89,10 @@ class TactileGraspExpert(_GraspMotion):
     def closing_force(self) -> float:
         return self.force
 
-    def lifting_force(self, env) -> tuple[float, bool]:
-        slipping = env.slip_speed() > SLIP_THRESHOLD
-        if slipping:
-            self.force = min(self.force * FORCE_GAIN, 20.0)
-        return self.force, not slipping
+    def lifting_force(self, env) -> tuple[float, float]:
+        slip = env.slip_speed()
+        self.force = min(self.force * (1.0 + min(MAX_SQUEEZE_STEP, SLIP_GAIN * max(0.0, slip - SLIP_DEADBAND))), 20.0)
+        return self.force, float(np.clip(1.0 - slip / SLIP_STOP, 0.0, 1.0))
 
 
 class FixedForceGrasp(_GraspMotion):
@@ -102,5 +105,5 @@ class FixedForceGrasp(_GraspMotion):
     def closing_force(self) -> float:
         return self.fixed_force
 
-    def lifting_force(self, env) -> tuple[float, bool]:
-        return self.fixed_force, True
+    def lifting_force(self, env) -> tuple[float, float]:
+        return self.fixed_force, 1.0

@@ -26,7 +26,14 @@ def _replace_batch_norm(module: nn.Module) -> nn.Module:
 
 
 class ResNetImageEncoder(nn.Module):
-    """(B, C, H, W) image in [0, 1] (or normalised) → (B, 2·num_keypoints) spatial-softmax keypoint features."""
+    """(B, C, H, W) image in [0, 1] (or normalised) → (B, 2·num_keypoints) spatial-softmax keypoint features.
+
+    The same recipe as LeRobot's ``DiffusionRgbEncoder`` (ResNet trunk, GroupNorm for BatchNorm, spatial softmax,
+    linear + ReLU), which it reuses ``SpatialSoftmax`` from. It is not that class because that one is built from a
+    whole DiffusionConfig and shapes every camera after the first image feature: here each encoder gets its own
+    input shape, any channel count (tactile images) and its own crop (tactile images are not cropped). The
+    BatchNorm swap is four lines rather than LeRobot's private ``_replace_submodules``.
+    """
 
     def __init__(
         self,
