@@ -135,7 +135,10 @@ def test_distinct_strengths_give_distinct_schedules_and_zero_returns_the_streame
         tuple(warm_start_timesteps(model.warm_start_sampler, 2, s).tolist()) for s in (1.0, 0.75, 0.5, 0.3, 0.1)
     }
     assert len(schedules) == 5
-    previous = torch.full((8, 1), 0.37)
-    out = model.warm_start(previous, torch.zeros(8, 1), torch.randn(8, 1), strength=1e-3)
-    torch.testing.assert_close(out, previous, atol=2e-3, rtol=0)
-    assert math.isclose(float(model.noise_scheduler.alphas_cumprod[0]), 1.0, abs_tol=1e-3)
+    # s → 0: the smallest 2-step schedule, [1, 0], re-noises by √(1 − ᾱ_1) only, and the action comes back
+    previous = torch.where(torch.arange(N) % 2 == 0, 0.95, -0.95).unsqueeze(-1)  # (N, 1) on the modes
+    noise = torch.randn(N, 1, generator=torch.Generator().manual_seed(0))
+    out = model.warm_start(previous, torch.zeros(N, model.encoder.cond_dim), noise, strength=1e-3)
+    level = math.sqrt(1 - float(model.warm_start_sampler.alphas_cumprod[1]))
+    assert level < 0.05
+    assert float((out - previous).abs().mean()) < 2 * level

@@ -103,7 +103,7 @@ def test_same_dataset_whatever_the_number_of_workers(short_collection, tmp_path)
 def test_keep_failed_saves_failures(tmp_path):
     root = _collect(tmp_path / "kept", num_episodes=1, seed=1, max_episode_steps=15, num_workers=1, keep_failed=True)
     log = json.loads((root / "meta/collection.json").read_text())
-    assert log["episodes"] == [{"seed": 1, "success": False, "saved": True, "length": 15}]
+    assert log["episodes"] == [{"seed": 1, "success": False, "saved": True, "length": 15, "perturbed_ticks": 0}]
 
 
 def test_existing_root_is_refused_unless_overwrite(short_collection, tmp_path):
