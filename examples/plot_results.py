@@ -6,6 +6,9 @@
         --out examples/results/tactile_grasp_cpu_tube.png
     python examples/plot_results.py rollout --checkpoint CKPT --seed 100000 --chunk 3 --kick_offset 2 \\
         --out examples/results/pusht_cpu_rollout.png
+    python examples/plot_results.py grasp --checkpoint CKPT --seed 100000 --disturbance \\
+        --out examples/results/tactile_grasp_cpu_episode.png
+    python examples/plot_results.py curves examples/results/pusht_cpu_long.json
 
 ``scores``: success rate clean vs disturbed per policy. ``latency``: histogram of per-tick ``select_action``
 latency (the ``ticks_ms`` the benchmark stored). ``tube``: the actions TDP streams over one chunk when fed,
@@ -14,7 +17,11 @@ nominal trajectory ξ) and the training tube ξ ± σ(τ), σ(τ) = σ0·e^{−k
 closed-loop Push-T (state) episode run twice from the same seed and noise, once with a block kick
 ``kick_offset`` ticks into chunk ``chunk``; over that chunk, the actions TDP streams with fresh observations
 against the chunk's nominal trajectory (the same DDIM init streamed with the chunk-start observation held,
-as an open-loop chunked policy would execute it) and the tube around it.
+as an open-loop chunked policy would execute it) and the tube around it. ``grasp``: one closed-loop tactile
+grasp episode: the commanded squeeze per tick against the force that holds the box (which the disturbance's pull
+raises) and the crush force, with the slip the pads read and the chunk boundaries, so one can see whether the
+squeeze rises on slip between boundaries. ``curves``: success and avg max reward against training steps and
+training wall minutes, from a results file with learning curves (``--tier=cpu_long``).
 """
 
 from __future__ import annotations
@@ -284,10 +291,102 @@ def plot_rollout(checkpoint: Path, seed: int, chunk: int, kick_offset: int, out:
     return out
 
 
+def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: list[str] | None = None) -> dict:
+    """One closed-loop tactile grasp episode of a checkpoint: per tick the commanded squeeze, the slip speed the
+    pads read, the force that holds the box and the crush force (hidden from the policy), boundary ticks."""
+    import torch
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from lerobot_tdp.envs.tactile_grasp import GRAVITY, TactileGraspEnv
+
+    config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=overrides or [])
+    config.device = "cpu"
+    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config).eval()
+    pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    env = TactileGraspEnv(disturbance=disturbance, render_mode=None)
+    obs, _ = env.reset(seed=seed)
+    h = env.hidden
+    torch.manual_seed(0)
+    policy.reset()
+    trace = {"squeeze": [], "slip": [], "hold": [], "lift_mm": []}
+    info = {}
+    for _ in range(300):
+        batch = pre({"observation.state": torch.from_numpy(obs["agent_pos"])[None],
+                     "observation.tactile": torch.from_numpy(obs["tactile"])[None]})  # fmt: skip
+        with torch.inference_mode():
+            action = post(policy.select_action(batch)).numpy()[0]
+        obs, _, terminated, _, info = env.step(action)
+        load = 1.0 + (h.pull_fraction if info["disturbed"] else 0.0)
+        trace["squeeze"].append(float(action[3]))
+        trace["slip"].append(env.slip_speed())
+        trace["hold"].append(load * h.mass * GRAVITY / (2 * h.friction))
+        trace["lift_mm"].append(1e3 * info["lift"])
+        if terminated:
+            break
+    return {**{k: np.array(v) for k, v in trace.items()}, "crush": h.crush_force, "chunk": config.n_action_steps,
+            "success": bool(info["is_success"]), "crushed": bool(info["crushed"])}  # fmt: skip
+
+
+def plot_grasp(checkpoint: Path, seed: int, disturbance: bool, out: Path) -> Path:
+    ep = grasp_episode(checkpoint, seed, disturbance)
+    ticks = np.arange(len(ep["squeeze"]))
+    outcome = "success" if ep["success"] else ("crushed" if ep["crushed"] else "not lifted")
+    print(f"seed {seed}: {outcome} after {len(ticks)} ticks; peak squeeze {ep['squeeze'].max():.2f} N, "
+          f"crush force {ep['crush']:.2f} N, holding force {ep['hold'][-1]:.2f} N")  # fmt: skip
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True, height_ratios=[2, 1])
+    top.plot(ticks, ep["squeeze"], color="#4c72b0", label="commanded squeeze (TDP)")
+    top.plot(ticks, ep["hold"], color="#55a868", linestyle="--", label="force that holds the box")
+    top.axhline(ep["crush"], color="#c44e52", linestyle=":", label="crush force")
+    top.set_ylim(-0.5, max(ep["crush"], ep["squeeze"].max()) * 1.15)
+    top.set_ylabel("N")
+    bottom.plot(ticks, ep["slip"], color="#dd8452", label="slip the pads read (cm/s)")
+    bottom.plot(ticks, ep["lift_mm"] / 10, color="#8172b2", label="box lift (cm)")
+    bottom.set_ylabel("cm/s, cm")
+    bottom.set_xlabel("control tick (50 Hz)")
+    for ax in (top, bottom):
+        for b in range(0, len(ticks), ep["chunk"]):
+            ax.axvline(b, color="0.85", linewidth=0.6, zorder=0)
+        ax.legend(fontsize=7, loc="upper left")
+    top.set_title(f"Tactile grasp, seed {seed}{' (pulled down once lifted)' if disturbance else ''}: {outcome}; "
+                  f"grey lines: chunk boundaries (every {ep['chunk']} ticks)", fontsize=9)  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def plot_curves(results_path: Path, out: Path) -> Path:
+    results = json.loads(results_path.read_text())
+    curves = results.get("curves")
+    if not curves:
+        raise ValueError(f"{results_path} has no learning curves ('curves'); run a tier with curve_steps.")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6))
+    for name, points in curves.items():
+        steps = [p["step"] for p in points]
+        minutes = [p["train_wall_min"] for p in points]
+        for col, metric in enumerate(("pc_success", "avg_max_reward")):
+            for condition, style in (("clean", "-"), ("disturbed", "--")):
+                values = [p[condition][metric] for p in points]
+                axes[0, col].plot(steps, values, style, marker="o", label=f"{name} {condition}")
+                if all(m is not None for m in minutes):
+                    axes[1, col].plot(minutes, values, style, marker="o", label=f"{name} {condition}")
+            axes[0, col].set_xlabel("training steps")
+            axes[1, col].set_xlabel("training wall minutes (2 CPU cores)")
+            for row in (0, 1):
+                axes[row, col].set_ylabel("success (%)" if metric == "pc_success" else "avg max reward")
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    fig.suptitle(f"{results_path.stem}: learning curves", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="figure", required=True)
-    for name in ("scores", "latency"):
+    for name in ("scores", "latency", "curves"):
         p = sub.add_parser(name)
         p.add_argument("results", type=Path)
         p.add_argument("--out", type=Path, default=None)
@@ -298,6 +397,11 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=100000)
     p.add_argument("--chunk", type=int, default=3)
     p.add_argument("--kick_offset", type=int, default=2)
+    p.add_argument("--out", type=Path, required=True)
+    p = sub.add_parser("grasp")
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--seed", type=int, default=100000)
+    p.add_argument("--disturbance", action="store_true")
     p.add_argument("--out", type=Path, required=True)
     p = sub.add_parser("tube")
     p.add_argument("--checkpoint", type=Path, required=True)
@@ -315,6 +419,10 @@ def main() -> None:
             args.out or args.results.with_name(args.results.stem + "_latency.png"),
             args.policies.split(",") if args.policies else None,
         )
+    elif args.figure == "curves":
+        out = plot_curves(args.results, args.out or args.results.with_name(args.results.stem + "_curves.png"))
+    elif args.figure == "grasp":
+        out = plot_grasp(args.checkpoint, args.seed, args.disturbance, args.out)
     elif args.figure == "rollout":
         out = plot_rollout(args.checkpoint, args.seed, args.chunk, args.kick_offset, args.out)
     else:
