@@ -106,6 +106,12 @@ class TDPConfig(PreTrainedConfig):
     sigma0: float = 0.1
     # Weight λ of the streaming loss in L = L_diff + λ L_stream.
     stream_loss_weight: float = 1.0
+    # Std of Gaussian noise added in training (not at inference) to the chosen dimensions of normalised state /
+    # environment-state inputs, e.g. '{"observation.state": [3, 4, 5]}' for a hand velocity. A remedy for
+    # copycat / causal confusion: proprioception that mirrors the previous action (a velocity that reflects the
+    # last target) lets the policy copy it instead of reading the scene, and then run away in closed loop.
+    observation_noise_std: float = 0.0
+    observation_noise_dims: dict[str, list[int]] = field(default_factory=dict)
     # Euler sub-steps of the streaming field per control tick. With more than one, training τ is jittered
     # uniformly inside a tick so the field is learned between ticks too.
     stream_substeps: int = 1
@@ -233,6 +239,8 @@ class TDPConfig(PreTrainedConfig):
                 f"`k` must be < 2 (horizon - 1) stream_substeps = {max_gain}: larger gains make the Euler "
                 f"streaming step diverge. Got k={self.k}."
             )
+        if self.observation_noise_std < 0:
+            raise TDPConfigError(f"`observation_noise_std` must be >= 0, got {self.observation_noise_std}.")
         if self.stream_loss_weight < 0:
             raise TDPConfigError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
         if self.boundary_init not in BOUNDARY_INITS:
@@ -368,6 +376,15 @@ class TDPConfig(PreTrainedConfig):
                     f"`signed_log_features['{key}']` must list dimensions in [0, {size}) of a vector feature, "
                     f"got {dims}."
                 )
+        for key, dims in self.observation_noise_dims.items():
+            if key not in self.vector_features:
+                raise ValueError(
+                    f"`observation_noise_dims` names '{key}', which is not a state / environment-state input: "
+                    f"{sorted(self.vector_features)}."
+                )
+            size = self.vector_features[key].shape[0]
+            if not dims or any(isinstance(d, bool) or not isinstance(d, int) or not 0 <= d < size for d in dims):
+                raise ValueError(f"`observation_noise_dims['{key}']` must list dimensions in [0, {size}), got {dims}.")
         vector_tactile = {k: ft for k, ft in self.tactile_features.items() if len(ft.shape) == 1}
         if vector_tactile and self.tactile_encoder == "conv" and self.tactile_layout is None:
             raise ValueError(

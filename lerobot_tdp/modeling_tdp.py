@@ -140,7 +140,7 @@ class TDPModel(nn.Module):
         """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given). ``batch[ACTION]`` is
         (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]); the observations are the history
         ending at "now"."""
-        cond = self.encode(batch)  # (B, D)
+        cond = self.encode(self.noisy_observations(batch))  # (B, D)
         loss_diffusion = self.diffusion_loss(batch[ACTION][:, 1], cond)
         loss_stream = self.stream_loss(batch[ACTION], cond, batch.get(ACTION_IS_PAD))
         loss = loss_diffusion + self.config.stream_loss_weight * loss_stream
@@ -150,6 +150,18 @@ class TDPModel(nn.Module):
             loss = loss + self.config.one_step_loss_weight * loss_one_step
             info["loss_one_step"] = loss_one_step.item()
         return loss, info
+
+    def noisy_observations(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The batch with N(0, observation_noise_std²) added to ``observation_noise_dims`` (training only)."""
+        std = self.config.observation_noise_std
+        if std <= 0 or not self.training or not self.config.observation_noise_dims:
+            return batch
+        noisy = dict(batch)
+        for key, dims in self.config.observation_noise_dims.items():
+            x = batch[key].clone()  # (B, S, D)
+            x[..., dims] += std * torch.randn_like(x[..., dims])
+            noisy[key] = x
+        return noisy
 
     def diffusion_loss(self, x0: Tensor, cond: Tensor) -> Tensor:
         """DDPM on the action at the end of the observation history, x0 = a[now] (B, A):

@@ -186,3 +186,18 @@ def test_training_tau_covers_exactly_the_range_inference_streams():
         used = {round(float(t[0]) / cfg.stream_dtau) for _, t, _ in field.calls}
         assert used <= trained, (mode, used, trained)
     assert max(used) == cfg.n_action_steps - 1  # stream_only reaches the top of the range
+
+
+def test_observation_noise_reaches_only_the_chosen_dims_and_only_in_training():
+    policy = _policy(observation_noise_std=0.5, observation_noise_dims={"observation.environment_state": [1, 3]})
+    model = policy.model
+    batch = random_batch(policy.config, batch_size=64)
+    model.train()
+    noisy = model.noisy_observations(batch)
+    changed = (noisy["observation.environment_state"] != batch["observation.environment_state"]).any(dim=(0, 1))
+    assert changed.nonzero().flatten().tolist() == [1, 3]
+    assert torch.equal(noisy["observation.state"], batch["observation.state"])
+    spread = (noisy["observation.environment_state"] - batch["observation.environment_state"])[..., [1, 3]].std()
+    assert abs(float(spread) - 0.5) < 0.05
+    model.eval()
+    assert model.noisy_observations(batch) is batch
