@@ -31,9 +31,9 @@ import numpy as np
 from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
 
 NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
-# The force-aware action scale: the squeeze (action[3]) and the last commanded squeeze (state[7]) in signed log.
-SIGNED_LOG = ['--policy.signed_log_features={"action": [3], "observation.state": [7]}', "--policy.signed_log_scale=0.1"]
-TDP_BEST = [*SIGNED_LOG]  # the configuration chosen on validation seeds (README, tactile)
+# The squeeze the state reports (the last command, state[7]) normalised in signed log, as its rate is.
+SIGNED_LOG = ['--policy.signed_log_features={"observation.state": [7]}', "--policy.signed_log_scale=0.1"]
+TDP_BEST = [*SIGNED_LOG, "--policy.tactile_encoder=conv"]  # chosen on validation seeds (README, tactile)
 BLIND = ['--policy.drop_input_features=["observation.tactile"]']
 PERTURB = ["--perturb_scale=1.0"]
 
@@ -60,7 +60,7 @@ RUNS = {
     "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
     "tdp_conv": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=conv"]),
     "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
-    "tdp_linear_force": Run("tdp", ["--policy.tactile_encoder=mlp"]),
+    "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=tactile"]
@@ -75,7 +75,7 @@ VARIANTS = {
     "tdp_mlp": Variant("tdp_mlp"),
     "tdp_conv": Variant("tdp_conv"),
     "tdp_pca": Variant("tdp_pca"),
-    "tdp_linear_force": Variant("tdp_linear_force"),
+    "tdp_linear_state_force": Variant("tdp_linear_state_force"),
 }
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
@@ -88,7 +88,7 @@ COMPARISONS = [
     ("tdp", "diffusion", "disturbed"),
     ("tdp_conv", "tdp_mlp", "clean"),
     ("tdp_pca", "tdp_mlp", "clean"),
-    ("tdp_mlp", "tdp_linear_force", "clean"),
+    ("tdp", "tdp_linear_state_force", "clean"),
 ]
 
 
@@ -117,19 +117,23 @@ def state_as_env_state(src: Path, dst: Path) -> None:
 
 def crushed_episodes(recordings: Path, seed: int, episodes: int) -> dict[str, list]:
     """Per episode (one env per seed, as lerobot-eval batches them): was the peak commanded squeeze above that
-    seed's hidden crush force (the env's own rule)? Read from the recorded actions."""
+    seed's hidden crush force (the env's own rule)? The squeeze each recorded action commanded is the recorded
+    state's squeeze (the previous command) moved by the action's squeeze rate."""
     import pandas as pd
 
-    from lerobot_tdp.envs.tactile_grasp import GRIP_RANGE, TactileGraspEnv
+    from lerobot_tdp.envs.tactile_grasp import GRIP_RANGE, SQUEEZE_RATE_MAX, TactileGraspEnv, squeeze_exp, squeeze_log
 
     env = TactileGraspEnv(render_mode=None)
     crushed = []
     for i in range(episodes):
         root = next(recordings.rglob(f"env_{i}")) if episodes > 1 else next(recordings.rglob("meta")).parent
-        frames = pd.concat([pd.read_parquet(f, columns=["action"]) for f in sorted(root.glob("data/*/*.parquet"))])
-        peak = float(np.clip(np.stack(frames["action"].to_numpy())[:, 3], *GRIP_RANGE).max())
+        files = sorted(root.glob("data/*/*.parquet"))
+        frames = pd.concat([pd.read_parquet(f, columns=["observation.state", "action"]) for f in files])
+        state, action = (np.stack(frames[k].to_numpy()) for k in ("observation.state", "action"))
+        rate = np.clip(action[:, 3], -SQUEEZE_RATE_MAX, SQUEEZE_RATE_MAX)
+        squeeze = np.clip(squeeze_exp(squeeze_log(state[:, 7]) + rate), *GRIP_RANGE)
         env.reset(seed=seed + i)
-        crushed.append(peak > env.hidden.crush_force)
+        crushed.append(bool(squeeze.max() > env.hidden.crush_force))
     return {"crushed": crushed}
 
 

@@ -28,7 +28,28 @@ def test_gym_id_passes_the_env_checker():
     check_env(env.unwrapped, skip_render_check=True)
     assert env.spec.max_episode_steps == 300
     assert env.observation_space["tactile"].shape == (2304,)  # 2 pads × 3 channels × 16 × 24 taxels
-    assert env.observation_space["agent_pos"].shape == (8,)
+    assert env.observation_space["agent_pos"].shape == (9,)  # + the z command the rates move
+    check_env(TactileGraspEnv(action_mode="target"), skip_render_check=True)
+    assert TactileGraspEnv(action_mode="target").observation_space["agent_pos"].shape == (8,)
+
+
+def test_rate_actions_move_the_commands_the_state_reports():
+    from lerobot_tdp.envs.tactile_grasp import squeeze_exp, squeeze_log
+
+    env = TactileGraspEnv()
+    obs, _ = env.reset(seed=0)
+    z0, f0 = env.command[2], env.command[3]
+    obs, *_ = env.step(np.array([0.0, 0.0, -2.0, 0.1], np.float32))  # 2 mm down, squeeze rate +0.1
+    assert env.command[2] == pytest.approx(z0 - 0.002)
+    assert env.command[3] == pytest.approx(squeeze_exp(squeeze_log(f0) + 0.1))
+    assert obs["agent_pos"][7] == pytest.approx(env.command[3]) and obs["agent_pos"][8] == pytest.approx(env.command[2])
+    obs, *_ = env.step(np.array([0.0, 0.0, -50.0, 3.0], np.float32))  # beyond the rate limits: clipped
+    assert env.command[2] == pytest.approx(z0 - 0.007)
+    # action_for inverts the command integration: stepping it lands on the target (within the rate limits)
+    target = np.array([0.002, -0.001, env.command[2] + 0.003, 0.45])
+    for _ in range(20):  # the squeeze needs about 12 ticks at the 0.25 rate limit
+        env.step(env.action_for(target))
+    np.testing.assert_allclose(env.command, target, atol=1e-5)
 
 
 def test_reset_is_deterministic_per_seed_and_hides_different_objects():
@@ -64,7 +85,7 @@ def test_tactile_is_zero_out_of_contact_and_lights_up_in_contact():
 
 def test_slip_channel_rises_when_the_box_slides():
     """Squeeze weakly and hold still: no slip. Then lift: the pads slide along the box and slip jumps."""
-    env = TactileGraspEnv()
+    env = TactileGraspEnv(action_mode="target")
     env.reset(seed=0)
     x, y = env.hidden.xy
     force = 0.3 * env.hidden.required_force
@@ -95,7 +116,7 @@ def test_disturbance_pulls_once_the_box_is_lifted():
 
 
 def test_crushing_ends_the_episode_as_a_failure():
-    env = TactileGraspEnv()
+    env = TactileGraspEnv(action_mode="target")
     env.reset(seed=0)
     _, reward, terminated, _, info = env.step(np.array([0, 0, 0.1, env.hidden.crush_force + 1], np.float32))
     assert terminated and info["crushed"] and not info["is_success"] and reward == 0.0
@@ -109,8 +130,9 @@ def test_bad_actions_are_refused(bad):
         env.step(bad)
 
 
-def test_expert_succeeds_and_blind_fixed_forces_mostly_fail():
-    env = TactileGraspEnv()
+@pytest.mark.parametrize("action_mode", ["rate", "target"])
+def test_expert_succeeds_and_blind_fixed_forces_mostly_fail(action_mode):
+    env = TactileGraspEnv(action_mode=action_mode)
     seeds = range(12)
     expert = [rollout(env, TactileGraspExpert(), s)["is_success"] for s in seeds]
     assert sum(expert) >= 11
@@ -152,7 +174,7 @@ def test_collected_dataset_round_trips(tmp_path):
     assert ds.num_episodes == 2
     frame = ds[0]
     assert frame["observation.tactile"].shape == (2304,)
-    assert frame["observation.state"].shape == (8,)
+    assert frame["observation.state"].shape == (9,)
     assert frame["observation.images.top"].shape == (3, 96, 96)
     assert frame["action"].shape == (4,)
     # The recorded episode replays: same seed, same actions → the same tactile readings.

@@ -105,18 +105,24 @@ class TactileGraspEnvConfig(EnvConfig):
     # input, and needs one without cameras): None (absent), "tactile" (the tactile vector moved there) or
     # "agent_pos" (a copy of the proprioception: no touch). Train DP on data converted with lerobot-tdp-convert.
     environment_state: str | None = None
+    # "rate" (hand x/y targets, z and squeeze rates; the default, what lerobot-tdp-collect records) or "target"
+    # (hand xyz targets and the squeeze force itself).
+    action_mode: str = "rate"
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        from .tactile_grasp import CAMERAS, OBS_TYPES, tactile_dim
+        from .tactile_grasp import ACTION_MODES, CAMERAS, OBS_TYPES, state_dim, tactile_dim
 
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"--env.obs_type={self.obs_type!r} is not one of {OBS_TYPES}.")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"--env.action_mode={self.action_mode!r} is not one of {ACTION_MODES}.")
         n_tactile = tactile_dim(self.taxels)
+        n_state = state_dim(self.action_mode)
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(8,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
             "tactile": PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,)),
         }
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "tactile": "observation.tactile"}
@@ -125,7 +131,7 @@ class TactileGraspEnvConfig(EnvConfig):
             del self.features["tactile"]
             self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
         elif self.environment_state == "agent_pos":
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(8,))
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_state,))
             self.features_map["environment_state"] = OBS_ENV_STATE
         elif self.environment_state is not None:
             raise ValueError(
@@ -148,6 +154,7 @@ class TactileGraspEnvConfig(EnvConfig):
             "disturbance": self.disturbance,
             "visualization_size": self.visualization_size,
             "environment_state": self.environment_state,
+            "action_mode": self.action_mode,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):

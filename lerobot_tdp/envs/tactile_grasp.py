@@ -15,7 +15,14 @@ taxels; 2 × 3 × 16 × 24 = 2,304 by default; depth in mm, slip in cm/s), and w
 With ``environment_state="tactile"`` the tactile vector comes as ``environment_state`` instead (→
 ``observation.environment_state``, what LeRobot's Diffusion Policy reads), with ``"agent_pos"`` a copy of
 the proprioception does (for a DP that must have an environment state but should not get touch).
-Action (4): hand target x, y, z (m) and squeeze force (N; negative opens the fingers).
+Action (4), ``action_mode="rate"`` (the default): hand target x, y (m), the hand's z command rate (mm per tick)
+and the squeeze rate (signed-log units per tick: the squeeze command F becomes sign·s·(e^{|slog(F) + rate|} − 1),
+slog(F) = sign(F) ln(1 + |F|/s), s = 0.1 N; +0.05 ≈ +5 %); the env integrates both commands, and the state
+reports them (``grip_force``, ``z_command``). ``action_mode="target"``: hand target x, y, z (m) and the squeeze
+force (N; negative opens the fingers) directly. Why rates: a grasp holds a force it found earlier, so with
+absolute targets a learned policy must reproduce its own last command to a fraction of a percent every tick, and
+any bias compounds (measured: a behaviour-cloned MLP with a training loss of 3e-4 crushed 30 of 30 boxes); as a
+rate, holding is 0 and slip drives the squeeze directly.
 """
 
 from __future__ import annotations
@@ -37,6 +44,10 @@ FPS = 50
 SUBSTEPS = 10  # 10 × 2 ms physics steps per 20 ms control tick
 MAX_EPISODE_STEPS = 300
 OBS_TYPES = ("agent_pos", "pixels_agent_pos")
+ACTION_MODES = ("rate", "target")
+Z_RATE_MAX = 5.0  # mm per tick
+SQUEEZE_RATE_MAX = 0.25  # signed-log units per tick (+28 %: above the expert's slip response, which stays <= +15 %)
+SQUEEZE_LOG_SCALE = 0.1  # N: the squeeze is linear below about this, logarithmic above
 ENVIRONMENT_STATES = (None, "tactile", "agent_pos")  # what the observation's "environment_state" holds, if any
 CAMERAS = ("top", "wrist")
 GRAVITY = 9.81
@@ -52,6 +63,16 @@ SLIP_SCALE = 1e2  # m/s → cm/s
 
 
 TACTILE_CHANNELS = ["depth_mm", "slip_a_cm_s", "slip_b_cm_s"]
+
+
+def squeeze_log(force):
+    """slog(F) = sign(F) ln(1 + |F| / s): the squeeze in the units of its rate."""
+    return np.sign(force) * np.log1p(np.abs(force) / SQUEEZE_LOG_SCALE)
+
+
+def squeeze_exp(value):
+    """Inverse of ``squeeze_log``."""
+    return np.sign(value) * SQUEEZE_LOG_SCALE * np.expm1(np.abs(value))
 
 
 def tactile_dim(taxels: tuple[int, int]) -> int:
@@ -181,6 +202,7 @@ class TactileGraspEnv(gym.Env):
         disturbance: bool = False,
         visualization_size: int = 256,
         environment_state: str | None = None,
+        action_mode: str = "rate",
     ):
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type={obs_type!r} is not one of {OBS_TYPES}.")
@@ -190,6 +212,9 @@ class TactileGraspEnv(gym.Env):
             raise ValueError(f"taxels must be two grid sizes >= 2, got {taxels}.")
         self.obs_type, self.render_mode, self.image_size = obs_type, render_mode, image_size
         self.taxels, self.disturbance, self.visualization_size = tuple(taxels), disturbance, visualization_size
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r} is not one of {ACTION_MODES}.")
+        self.action_mode = action_mode
         if environment_state not in ENVIRONMENT_STATES:
             raise ValueError(f"environment_state={environment_state!r} is not one of {ENVIRONMENT_STATES}.")
         # LeRobot maps the observation key "environment_state" to observation.environment_state.
@@ -201,16 +226,21 @@ class TactileGraspEnv(gym.Env):
         self._ids()
         n_tactile = tactile_dim(self.taxels)
         obs = {
-            "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
+            "agent_pos": spaces.Box(-np.inf, np.inf, (state_dim(action_mode),), np.float32),
             self.tactile_obs_key: spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
         }
         if environment_state == "agent_pos":
-            obs["environment_state"] = spaces.Box(-np.inf, np.inf, (8,), np.float32)
+            obs["environment_state"] = spaces.Box(-np.inf, np.inf, (state_dim(action_mode),), np.float32)
         if obs_type == "pixels_agent_pos":
             obs["pixels"] = spaces.Dict({c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS})
         self.observation_space = spaces.Dict(obs)
-        low = np.array([*HAND_LOW, GRIP_RANGE[0]], np.float32)
-        high = np.array([*HAND_HIGH, GRIP_RANGE[1]], np.float32)
+        self.command_low = np.array([*HAND_LOW, GRIP_RANGE[0]])
+        self.command_high = np.array([*HAND_HIGH, GRIP_RANGE[1]])
+        if action_mode == "rate":
+            low = np.array([*HAND_LOW[:2], -Z_RATE_MAX, -SQUEEZE_RATE_MAX], np.float32)
+            high = np.array([*HAND_HIGH[:2], Z_RATE_MAX, SQUEEZE_RATE_MAX], np.float32)
+        else:
+            low, high = self.command_low.astype(np.float32), self.command_high.astype(np.float32)
         self.action_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: mujoco.Renderer | None = None
         self._viz_renderer: mujoco.Renderer | None = None
@@ -261,7 +291,7 @@ class TactileGraspEnv(gym.Env):
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action has non-finite values: {action}.")
         m, d = self.model, self.data
-        d.ctrl[:] = np.clip(action, self.action_space.low, self.action_space.high)
+        d.ctrl[:] = self._command(np.clip(action, self.action_space.low, self.action_space.high))
         self._peak_grip = max(self._peak_grip, float(d.ctrl[3]))
         if self.disturbance and not self._pulling and self.lift >= self.hidden.pull_lift:
             self._pulling = True
@@ -276,6 +306,30 @@ class TactileGraspEnv(gym.Env):
         terminated = success or self._crushed
         reward = 0.0 if self._crushed else float(np.clip(self.lift / LIFT_SUCCESS, 0.0, 1.0))
         return self._observation(), reward, terminated, False, self._info()
+
+    def _command(self, action: np.ndarray) -> np.ndarray:
+        """The actuator command an action gives: itself ("target"), or the current command moved by the rates."""
+        if self.action_mode == "target":
+            return action
+        z = self.data.ctrl[2] + action[2] * 1e-3
+        squeeze = squeeze_exp(squeeze_log(self.data.ctrl[3]) + action[3])
+        return np.clip([action[0], action[1], z, squeeze], self.command_low, self.command_high)
+
+    def action_for(self, target: np.ndarray) -> np.ndarray:
+        """The action that moves the command to ``target`` = [x, y, z (m), squeeze (N)] in this env's action mode
+        (as closely as the rate limits allow in one tick): what the scripted controllers send."""
+        target = np.asarray(target, dtype=np.float64)
+        if self.action_mode == "target":
+            return target.astype(np.float32)
+        z_rate = (target[2] - self.data.ctrl[2]) * 1e3
+        squeeze_rate = squeeze_log(target[3]) - squeeze_log(self.data.ctrl[3])
+        action = [target[0], target[1], z_rate, squeeze_rate]
+        return np.clip(action, self.action_space.low, self.action_space.high).astype(np.float32)
+
+    @property
+    def command(self) -> np.ndarray:
+        """The actuator command now: hand target x, y, z (m) and squeeze (N)."""
+        return self.data.ctrl.copy()
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -334,7 +388,10 @@ class TactileGraspEnv(gym.Env):
     def _proprio(self) -> np.ndarray:
         d = self.data
         closure = d.qpos[self._finger_qpos]
-        return np.array([*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]], np.float32)
+        state = [*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]]
+        if self.action_mode == "rate":
+            state.append(d.ctrl[2])  # the z command the rates move (the squeeze command is grip_force)
+        return np.array(state, np.float32)
 
     def _observation(self) -> dict:
         obs = {
@@ -369,7 +426,16 @@ class TactileGraspEnv(gym.Env):
 # --- demonstrations (lerobot-tdp-collect --task=tactile_grasp) -------------------------------------------
 COLLECT_OBS_TYPES = {"state": "agent_pos", "image": "pixels_agent_pos"}
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "hand_vx", "hand_vy", "hand_vz", "finger_closure", "grip_force"]
-ACTION_NAMES = ["target_x", "target_y", "target_z", "grip_force"]
+ACTION_NAMES = {"target": ["target_x", "target_y", "target_z", "grip_force"],
+                "rate": ["target_x", "target_y", "z_rate_mm", "squeeze_rate_log"]}  # fmt: skip
+
+
+def state_dim(action_mode: str) -> int:
+    return len(STATE_NAMES) + (1 if action_mode == "rate" else 0)
+
+
+def state_names(action_mode: str) -> list[str]:
+    return STATE_NAMES + (["z_command"] if action_mode == "rate" else [])
 
 
 def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
@@ -389,8 +455,8 @@ class TactileGraspTask:
     description = TASK_DESCRIPTION
     obs_types = tuple(COLLECT_OBS_TYPES)
 
-    def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24)):
-        self.image_size, self.taxels = image_size, taxels
+    def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
+        self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode
 
     def check_obs_type(self, obs_type: str) -> None:
         if obs_type not in self.obs_types:
@@ -401,9 +467,13 @@ class TactileGraspTask:
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)
         features = {
-            "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+            "observation.state": {
+                "dtype": "float32",
+                "shape": (state_dim(self.action_mode),),
+                "names": state_names(self.action_mode),
+            },  # fmt: skip
             "observation.tactile": tactile_feature(tactile_layout(self.taxels), TACTILE_CHANNELS),
-            "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES},
+            "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES[self.action_mode]},
         }
         if obs_type == "image":
             for cam in CAMERAS:
@@ -420,6 +490,7 @@ class TactileGraspTask:
             image_size=self.image_size,
             taxels=self.taxels,
             disturbance=disturbance,
+            action_mode=self.action_mode,
             render_mode=None,
         )
 
@@ -432,7 +503,11 @@ class TactileGraspTask:
         expert = TactileGraspExpert()
         expert.reset(seed)
         perturb = (
-            PerturbationBursts(perturbation, perturb_grasp, seed) if perturbation and perturbation.enabled else None
+            PerturbationBursts(
+                perturbation, perturb_grasp if self.action_mode == "target" else perturb_grasp_rate, seed
+            )
+            if perturbation and perturbation.enabled
+            else None
         )
         return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb)
 
@@ -452,6 +527,23 @@ def perturb_grasp(rng: np.random.Generator, scale: float):
         out[:3] = np.clip(out[:3] + offset, HAND_LOW, HAND_HIGH)
         if out[3] > 0:
             out[3] *= factor
+        return out
+
+    return apply
+
+
+PERTURB_Z_RATE_MM = 0.5  # std of a burst's z-rate offset (mm per tick) at scale 1, rate mode
+PERTURB_SQUEEZE_RATE = 0.03  # std of a burst's squeeze-rate offset (signed-log units per tick) at scale 1
+
+
+def perturb_grasp_rate(rng: np.random.Generator, scale: float):
+    """One burst in rate mode: the x/y target shifted, and offsets added to the z and squeeze rates (so the
+    commands drift away from the expert's while the burst lasts)."""
+    offset = rng.normal(0.0, [*PERTURB_HAND_M[:2], PERTURB_Z_RATE_MM, PERTURB_SQUEEZE_RATE]) * scale
+
+    def apply(action: np.ndarray) -> np.ndarray:
+        out = np.array(action, dtype=np.float64) + offset
+        out[:2] = np.clip(out[:2], HAND_LOW[:2], HAND_HIGH[:2])
         return out
 
     return apply

@@ -45,7 +45,8 @@ class _GraspMotion:
         self.contact_ticks = 0
 
     def act(self, env) -> np.ndarray:
-        """Next action [x, y, z, grip] for the unwrapped TactileGraspEnv ``env``."""
+        """Next action for the unwrapped TactileGraspEnv ``env``: the target [x, y, z, squeeze] in its "target"
+        action mode, the rates towards it in "rate" mode."""
         x, y = env.hidden.xy
         hand_z = float(env.data.qpos[env._hand_qpos[2]])
         if self.z_target is None:
@@ -71,7 +72,7 @@ class _GraspMotion:
             if env.lift < ON_TABLE and hand_z > GRASP_Z + REGRASP_RISE:
                 self.phase = "regrasp"
         xyz = np.array([x, y, self.z_target]) + self.rng.normal(0.0, self.noise_std, 3) * [1, 1, 0.5]
-        return np.array([*xyz, grip], dtype=np.float32)
+        return env.action_for([*xyz, grip])  # the target itself, or the rates that move the command there
 
     def closing_force(self) -> float:
         raise NotImplementedError
