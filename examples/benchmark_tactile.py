@@ -11,12 +11,11 @@ included), steps, batch, seed, LR schedule and widths:
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README);
 - ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
 - ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
-  and images, so it trains on a copy of the data with the tactile vector as ``observation.environment_state``
-  (``lerobot-tdp-convert``, per-channel statistics as TDP's) and is evaluated with
-  ``--env.environment_state=tactile``;
-- ``diffusion``: LeRobot's Diffusion Policy without touch. It refuses to run without an image or an environment
-  state, so it gets the proprioception a second time as ``observation.environment_state`` (no information beyond
-  the state; ``--env.environment_state=agent_pos``).
+  and images, so it trains on a copy of the data with the tactile vector appended to the box position in
+  ``observation.environment_state`` (``lerobot-tdp-convert``, per-channel statistics as TDP's) and is evaluated
+  with ``--env.environment_state=object_tactile``;
+- ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
+  ``observation.environment_state``).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -56,20 +55,19 @@ RUNS = {
     "tdp": Run("tdp", TDP_BEST),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
     "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
-    "diffusion": Run("diffusion", dataset="state_as_env_state"),
+    "diffusion": Run("diffusion"),  # reads state + environment state (the box position): no touch
     "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
     "tdp_conv": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=conv"]),
     "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
-TOUCH_AS_ENV = ["--env.environment_state=tactile"]
-STATE_AS_ENV = ["--env.environment_state=agent_pos"]
+TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
 VARIANTS = {
     "tdp": Variant("tdp"),
     "tdp_no_tactile": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
-    "diffusion": Variant("diffusion", DP_DDIM10, STATE_AS_ENV),
+    "diffusion": Variant("diffusion", DP_DDIM10),
     "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
     "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
     "tdp_mlp": Variant("tdp_mlp"),
@@ -106,13 +104,7 @@ def conditions(tier: Tier) -> dict[str, list[str]]:
 def touch_as_env_state(src: Path, dst: Path) -> None:
     from lerobot_tdp.dataset_tools import as_environment_state
 
-    as_environment_state(src, dst, "observation.tactile", overwrite=True)
-
-
-def state_as_env_state(src: Path, dst: Path) -> None:
-    from lerobot_tdp.dataset_tools import as_environment_state
-
-    as_environment_state(src, dst, "observation.state", keep_source=True, overwrite=True)
+    as_environment_state(src, dst, ("observation.environment_state", "observation.tactile"), overwrite=True)
 
 
 def crushed_episodes(recordings: Path, seed: int, episodes: int) -> dict[str, list]:
@@ -147,7 +139,7 @@ SPEC = BenchmarkSpec(
     conditions=conditions,
     tiers=TIERS,
     comparisons=COMPARISONS,
-    derived_datasets={"touch_as_env_state": touch_as_env_state, "state_as_env_state": state_as_env_state},
+    derived_datasets={"touch_as_env_state": touch_as_env_state},
     train_common=train_common,
     episode_metrics=crushed_episodes,
     description=__doc__,

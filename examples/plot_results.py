@@ -312,13 +312,17 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
     trace = {"squeeze": [], "slip": [], "hold": [], "lift_mm": []}
     info = {}
     for _ in range(300):
-        batch = pre({"observation.state": torch.from_numpy(obs["agent_pos"])[None],
-                     "observation.tactile": torch.from_numpy(obs["tactile"])[None]})  # fmt: skip
+        keys = {
+            "observation.state": "agent_pos",
+            "observation.environment_state": "environment_state",
+            "observation.tactile": "tactile",
+        }
+        batch = pre({k: torch.from_numpy(obs[o])[None] for k, o in keys.items() if o in obs})
         with torch.inference_mode():
             action = post(policy.select_action(batch)).numpy()[0]
         obs, _, terminated, _, info = env.step(action)
         load = 1.0 + (h.pull_fraction if info["disturbed"] else 0.0)
-        trace["squeeze"].append(float(action[3]))
+        trace["squeeze"].append(float(env.command[3]))  # the squeeze commanded (in rate mode: after the rate)
         trace["slip"].append(env.slip_speed())
         trace["hold"].append(load * h.mass * GRAVITY / (2 * h.friction))
         trace["lift_mm"].append(1e3 * info["lift"])

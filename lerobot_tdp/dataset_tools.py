@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -59,17 +59,16 @@ def feature_frames(root: str | Path, key: str, max_frames: int | None = None) ->
 def as_environment_state(
     root: str | Path,
     output_root: str | Path,
-    source_key: str = "observation.tactile",
-    keep_source: bool = False,
+    source_keys: tuple[str, ...] = ("observation.environment_state", "observation.tactile"),
     overwrite: bool = False,
 ) -> Path:
-    """Copy the dataset at ``root`` to ``output_root`` with ``source_key`` as ``observation.environment_state``,
-    the one low-dimensional input besides the robot state that LeRobot's Diffusion Policy reads (and needs, when
-    there is no camera). "DP given touch": the tactile vector moved there, its statistics pooled per channel
-    (over pads and taxels, when the feature declares its layout) and floored as TDP normalises tactile vectors,
-    so that a never-touched taxel does not reach DP divided by 1e-8 either. "DP blind":
-    ``source_key="observation.state", keep_source=True`` duplicates the proprioception, adding no information.
-    Uses LeRobot's ``modify_features``."""
+    """Copy the dataset at ``root`` to ``output_root`` with ``source_keys`` concatenated, in order, into
+    ``observation.environment_state``: the one low-dimensional input besides the robot state that LeRobot's
+    Diffusion Policy reads. "DP given touch": the object's position and the tactile vector. The sources are
+    removed. Each part keeps its own statistics; a tactile part is pooled per channel (over pads and taxels, when
+    the feature declares its layout) and floored as TDP normalises tactile vectors, so that a never-touched taxel
+    does not reach DP divided by 1e-8 either. Uses LeRobot's ``modify_features`` (twice when the environment state
+    is itself a source: it adds no feature that already exists)."""
     from lerobot.configs import NormalizationMode
     from lerobot.datasets import LeRobotDataset
     from lerobot.datasets.dataset_tools import modify_features
@@ -81,50 +80,55 @@ def as_environment_state(
     root, output_root = Path(root), Path(output_root)
     source = LeRobotDataset(repo_id=f"local/{root.name}", root=root)
     features = source.meta.features
-    if source_key not in features:
-        raise ValueError(f"Dataset {root} has no '{source_key}'; its features are {sorted(features)}.")
-    if env_key in features:
-        raise ValueError(f"Dataset {root} already has '{env_key}'; LeRobot's DP reads a single environment state.")
+    missing = [k for k in source_keys if k not in features]
+    if missing:
+        raise ValueError(f"Dataset {root} has no {missing}; its features are {sorted(features)}.")
+    if env_key in features and env_key not in source_keys:
+        raise ValueError(f"Dataset {root} already has '{env_key}': list it in source_keys to keep it in front.")
     if output_root.exists():
         if not overwrite:
             raise FileExistsError(f"{output_root} already exists; pass overwrite=True to replace it.")
         shutil.rmtree(output_root)
-    info = dict(features[source_key])
-    values = feature_frames(root, source_key)  # (N, D), in the order modify_features copies the data
-    remove = [] if keep_source else [source_key]
+    values = np.concatenate([feature_frames(root, k) for k in source_keys], axis=1)  # (N, ΣD), copy order
+    parts = []
+    for key in source_keys:
+        stats = {s: np.asarray(v, dtype=np.float64) for s, v in source.meta.stats[key].items()}
+        layout = layout_from_feature(features[key])
+        if layout is not None or key.startswith("observation.tactile"):
+            stats = pool_per_channel(stats, layout or (1, 1, 1, int(np.prod(features[key]["shape"]))))
+        for mode in (NormalizationMode.MIN_MAX, NormalizationMode.QUANTILES, NormalizationMode.MEAN_STD):
+            floor_spread(stats, mode, 0.05)
+        parts.append(stats)
+    env_stats = {name: np.concatenate([p[name] for p in parts]) for name in parts[0] if name != "count"}
+    env_stats["count"] = parts[0].get("count", np.array([len(values)]))
+    info = {"dtype": "float32", "shape": (values.shape[1],), "names": None, "info": {"concatenated": list(source_keys)}}
+    staging = output_root.with_name(output_root.name + ".stage")
+    shutil.rmtree(staging, ignore_errors=True)
+    first = source
+    if env_key in features:
+        first = modify_features(source, remove_features=[env_key], output_dir=staging, repo_id=f"local/{staging.name}")
+    rest = [k for k in source_keys if k != env_key]
     converted = modify_features(
-        source,
+        first,
         add_features={env_key: (values, info)},
-        remove_features=remove or None,
+        remove_features=rest or None,
         output_dir=output_root,
         repo_id=f"local/{output_root.name}",
     )
+    shutil.rmtree(staging, ignore_errors=True)
     stats = {
         k: {s: np.asarray(v) for s, v in entry.items()}
         for k, entry in source.meta.stats.items()
-        if k != source_key or keep_source
+        if k not in source_keys
     }
-    env_stats = {s: np.asarray(v, dtype=np.float64) for s, v in source.meta.stats[source_key].items()}
-    tactile = layout_from_feature(info) is not None or source_key.startswith("observation.tactile")
-    if tactile:
-        env_stats = pool_per_channel(env_stats, layout_from_feature(info) or (1, 1, 1, int(np.prod(info["shape"]))))
-    for mode in (NormalizationMode.MIN_MAX, NormalizationMode.QUANTILES, NormalizationMode.MEAN_STD):
-        floor_spread(env_stats, mode, 0.05)
     stats[env_key] = env_stats
     write_stats(stats, output_root)
-    (output_root / "meta" / "conversion.json").write_text(
-        json.dumps(
-            {
-                "source": str(root),
-                "environment_state": source_key,
-                "kept_source": keep_source,
-                "stats": "pooled per channel and floored as TDP normalises tactile vectors"
-                if tactile
-                else "the source's, floored as TDP's normaliser floors them",
-            },
-            indent=1,
-        )
-    )
+    note = {
+        "source": str(root),
+        "environment_state": list(source_keys),
+        "stats": "each part's own; tactile parts pooled per channel and floored as TDP normalises them",
+    }
+    (output_root / "meta" / "conversion.json").write_text(json.dumps(note, indent=1))
     return Path(converted.root)
 
 
@@ -134,10 +138,8 @@ class ConvertConfig:
     root: Path | None = None
     # Where the converted dataset is written; must not exist unless overwrite=true.
     output_root: Path | None = None
-    # The feature that becomes observation.environment_state.
-    source_key: str = "observation.tactile"
-    # Keep it under its own key too (copy instead of move).
-    keep_source: bool = False
+    # The features concatenated, in order, into observation.environment_state (they are removed).
+    source_keys: list[str] = field(default_factory=lambda: ["observation.environment_state", "observation.tactile"])
     overwrite: bool = False
 
     def __post_init__(self):
@@ -149,17 +151,16 @@ class ConvertConfig:
 
 
 def convert_cli() -> None:
-    """``lerobot-tdp-convert --root=SRC --output_root=DST [--source_key=observation.tactile]``: a feature as
+    """``lerobot-tdp-convert --root=SRC --output_root=DST``: the object position and the tactile vector as one
     ``observation.environment_state``, for LeRobot's Diffusion Policy (evaluate it on the tactile grasp task with
-    ``--env.environment_state=tactile``, or ``agent_pos`` after ``--source_key=observation.state
-    --keep_source=true``)."""
+    ``--env.environment_state=object_tactile``)."""
     import sys
 
     import draccus
 
     try:
         cfg = draccus.parse(ConvertConfig)
-        out = as_environment_state(cfg.root, cfg.output_root, cfg.source_key, cfg.keep_source, cfg.overwrite)
+        out = as_environment_state(cfg.root, cfg.output_root, tuple(cfg.source_keys), cfg.overwrite)
     except draccus.utils.ParsingError as e:
         print(f"lerobot-tdp-convert: error: {e.__cause__ or e}", file=sys.stderr)
         sys.exit(2)

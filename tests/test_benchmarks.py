@@ -295,15 +295,15 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
             crushed, success = entry[condition]["episodes"]["crushed"], entry[condition]["episodes"]["success"]
             assert len(crushed) == 2 and not any(c and s for c, s in zip(crushed, success, strict=True)), name
             assert entry[condition]["pc_crushed"] == 50.0 * sum(crushed)
-    # DP given touch reads the tactile vector as its environment state; the blind DP gets the state twice
+    # DP given touch reads the box position + the tactile vector as its environment state; the blind DP the box
     dp_inputs = {
         run: json.loads(
             (work / "train" / run / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text()
         )
         for run in ("diffusion_tactile", "diffusion")
     }
-    assert dp_inputs["diffusion_tactile"]["input_features"]["observation.environment_state"]["shape"] == [2304]
-    assert dp_inputs["diffusion"]["input_features"]["observation.environment_state"]["shape"] == [8]
+    assert dp_inputs["diffusion_tactile"]["input_features"]["observation.environment_state"]["shape"] == [2306]
+    assert dp_inputs["diffusion"]["input_features"]["observation.environment_state"]["shape"] == [2]
     assert "crushed %" in results_path.with_suffix(".md").read_text()
     out = tmp_path / "tube.png"
     plot = subprocess.run(

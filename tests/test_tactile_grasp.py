@@ -175,6 +175,7 @@ def test_collected_dataset_round_trips(tmp_path):
     frame = ds[0]
     assert frame["observation.tactile"].shape == (2304,)
     assert frame["observation.state"].shape == (9,)
+    assert frame["observation.environment_state"].shape == (2,)  # the box's position, fixed for the episode
     assert frame["observation.images.top"].shape == (3, 96, 96)
     assert frame["action"].shape == (4,)
     # The recorded episode replays: same seed, same actions → the same tactile readings.

@@ -101,10 +101,10 @@ class TactileGraspEnvConfig(EnvConfig):
     taxels: tuple[int, int] = (16, 24)
     # Extra downward pull on the box during the lift (reactivity test).
     disturbance: bool = False
-    # What observation.environment_state holds, for LeRobot's Diffusion Policy (it reads no other low-dimensional
-    # input, and needs one without cameras): None (absent), "tactile" (the tactile vector moved there) or
-    # "agent_pos" (a copy of the proprioception: no touch). Train DP on data converted with lerobot-tdp-convert.
-    environment_state: str | None = None
+    # What observation.environment_state holds: "object" (the box's position on the table, measured before the
+    # grasp) or "object_tactile" (the tactile vector appended to it, for LeRobot's Diffusion Policy, which reads no
+    # other low-dimensional input; train it on data converted with lerobot-tdp-convert).
+    environment_state: str = "object"
     # "rate" (hand x/y targets, z and squeeze rates; the default, what lerobot-tdp-collect records) or "target"
     # (hand xyz targets and the squeeze force itself).
     action_mode: str = "rate"
@@ -112,7 +112,7 @@ class TactileGraspEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        from .tactile_grasp import ACTION_MODES, CAMERAS, OBS_TYPES, state_dim, tactile_dim
+        from .tactile_grasp import ACTION_MODES, CAMERAS, ENVIRONMENT_STATES, OBS_TYPES, state_dim, tactile_dim
 
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"--env.obs_type={self.obs_type!r} is not one of {OBS_TYPES}.")
@@ -120,23 +120,18 @@ class TactileGraspEnvConfig(EnvConfig):
             raise ValueError(f"--env.action_mode={self.action_mode!r} is not one of {ACTION_MODES}.")
         n_tactile = tactile_dim(self.taxels)
         n_state = state_dim(self.action_mode)
+        if self.environment_state not in ENVIRONMENT_STATES:
+            raise ValueError(f"--env.environment_state={self.environment_state!r} is not one of {ENVIRONMENT_STATES}.")
+        with_touch = self.environment_state == "object_tactile"
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(n_state,)),
-            "tactile": PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(2 + (n_tactile if with_touch else 0),)),
         }
-        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "tactile": "observation.tactile"}
-        if self.environment_state == "tactile":
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_tactile,))
-            del self.features["tactile"]
-            self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
-        elif self.environment_state == "agent_pos":
-            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(n_state,))
-            self.features_map["environment_state"] = OBS_ENV_STATE
-        elif self.environment_state is not None:
-            raise ValueError(
-                f"--env.environment_state={self.environment_state!r} is not one of None, 'tactile', 'agent_pos'."
-            )
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
+        if not with_touch:
+            self.features["tactile"] = PolicyFeature(type=FeatureType.STATE, shape=(n_tactile,))
+            self.features_map["tactile"] = "observation.tactile"
         if self.obs_type == "pixels_agent_pos":
             for cam in CAMERAS:
                 self.features[f"pixels/{cam}"] = PolicyFeature(

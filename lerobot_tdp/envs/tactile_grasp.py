@@ -12,9 +12,12 @@ ones LeRobot's ``preprocess_observation`` maps: ``agent_pos`` → ``observation.
 velocity xyz, finger closure, squeeze force), ``tactile`` → ``observation.tactile`` (2 pads × 3 channels ×
 taxels; 2 × 3 × 16 × 24 = 2,304 by default; depth in mm, slip in cm/s), and with ``obs_type="pixels_agent_pos"``
 ``pixels`` → ``observation.images.top`` / ``observation.images.wrist`` (RGB, rendered headless with EGL).
-With ``environment_state="tactile"`` the tactile vector comes as ``environment_state`` instead (→
-``observation.environment_state``, what LeRobot's Diffusion Policy reads), with ``"agent_pos"`` a copy of
-the proprioception does (for a DP that must have an environment state but should not get touch).
+``environment_state`` → ``observation.environment_state``: the box's position on the table (x, y), as measured
+before the grasp (it does not follow the box once it moves, so it says nothing about slip). The hand must be
+centred on the box to within a few millimetres (the expert, sent to the table's centre instead, lifts 8 of 60),
+so a policy needs it; LeRobot's Diffusion Policy needs an environment state or a camera anyway. With
+``environment_state="object_tactile"`` the tactile vector is appended to it instead of coming separately (what
+DP, which reads no other low-dimensional input, needs to be given touch).
 Action (4), ``action_mode="rate"`` (the default): hand target x, y (m), the hand's z command rate (mm per tick)
 and the squeeze rate (signed-log units per tick: the squeeze command F becomes sign·s·(e^{|slog(F) + rate|} − 1),
 slog(F) = sign(F) ln(1 + |F|/s), s = 0.1 N; +0.05 ≈ +5 %); the env integrates both commands, and the state
@@ -48,7 +51,7 @@ ACTION_MODES = ("rate", "target")
 Z_RATE_MAX = 5.0  # mm per tick
 SQUEEZE_RATE_MAX = 0.25  # signed-log units per tick (+28 %: above the expert's slip response, which stays <= +15 %)
 SQUEEZE_LOG_SCALE = 0.1  # N: the squeeze is linear below about this, logarithmic above
-ENVIRONMENT_STATES = (None, "tactile", "agent_pos")  # what the observation's "environment_state" holds, if any
+ENVIRONMENT_STATES = ("object", "object_tactile")  # what the observation's "environment_state" holds
 CAMERAS = ("top", "wrist")
 GRAVITY = 9.81
 LIFT_SUCCESS = 0.05  # m the box must rise
@@ -201,7 +204,7 @@ class TactileGraspEnv(gym.Env):
         taxels: tuple[int, int] = (16, 24),
         disturbance: bool = False,
         visualization_size: int = 256,
-        environment_state: str | None = None,
+        environment_state: str = "object",
         action_mode: str = "rate",
     ):
         if obs_type not in OBS_TYPES:
@@ -219,18 +222,19 @@ class TactileGraspEnv(gym.Env):
             raise ValueError(f"environment_state={environment_state!r} is not one of {ENVIRONMENT_STATES}.")
         # LeRobot maps the observation key "environment_state" to observation.environment_state.
         self.environment_state = environment_state
-        self.tactile_obs_key = "environment_state" if environment_state == "tactile" else "tactile"
+        self.tactile_obs_key = None if environment_state == "object_tactile" else "tactile"
         self.task = self.task_description = TASK_DESCRIPTION
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
         self.data = mujoco.MjData(self.model)
         self._ids()
         n_tactile = tactile_dim(self.taxels)
+        n_env = 2 + (n_tactile if environment_state == "object_tactile" else 0)
         obs = {
             "agent_pos": spaces.Box(-np.inf, np.inf, (state_dim(action_mode),), np.float32),
-            self.tactile_obs_key: spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32),
+            "environment_state": spaces.Box(-np.inf, np.inf, (n_env,), np.float32),
         }
-        if environment_state == "agent_pos":
-            obs["environment_state"] = spaces.Box(-np.inf, np.inf, (state_dim(action_mode),), np.float32)
+        if self.tactile_obs_key is not None:
+            obs["tactile"] = spaces.Box(-np.inf, np.inf, (n_tactile,), np.float32)
         if obs_type == "pixels_agent_pos":
             obs["pixels"] = spaces.Dict({c: spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in CAMERAS})
         self.observation_space = spaces.Dict(obs)
@@ -394,12 +398,14 @@ class TactileGraspEnv(gym.Env):
         return np.array(state, np.float32)
 
     def _observation(self) -> dict:
-        obs = {
-            "agent_pos": self._proprio(),
-            self.tactile_obs_key: self.tactile_readings().reshape(-1).astype(np.float32),
-        }
-        if self.environment_state == "agent_pos":
-            obs["environment_state"] = obs["agent_pos"].copy()
+        tactile = self.tactile_readings().reshape(-1).astype(np.float32)
+        box = np.asarray(self.hidden.xy, dtype=np.float32)  # where the box was put: constant over the episode
+        obs = {"agent_pos": self._proprio()}
+        if self.tactile_obs_key is None:
+            obs["environment_state"] = np.concatenate([box, tactile])
+        else:
+            obs["environment_state"] = box
+            obs["tactile"] = tactile
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self._camera_images()
         return obs
@@ -442,6 +448,7 @@ def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
     """Env observation → LeRobot dataset keys (as LeRobot's preprocess_observation maps them)."""
     frame = {
         "observation.state": np.asarray(obs["agent_pos"], dtype=np.float32),
+        "observation.environment_state": np.asarray(obs["environment_state"], dtype=np.float32),
         "observation.tactile": np.asarray(obs["tactile"], dtype=np.float32),
     }
     for cam, image in obs.get("pixels", {}).items():
@@ -472,6 +479,7 @@ class TactileGraspTask:
                 "shape": (state_dim(self.action_mode),),
                 "names": state_names(self.action_mode),
             },  # fmt: skip
+            "observation.environment_state": {"dtype": "float32", "shape": (2,), "names": ["box_x", "box_y"]},
             "observation.tactile": tactile_feature(tactile_layout(self.taxels), TACTILE_CHANNELS),
             "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES[self.action_mode]},
         }
