@@ -5,8 +5,8 @@ real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
-Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``, recovery perturbations
-included), steps, batch, seed, LR schedule and widths:
+Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``, without recovery
+perturbations), steps, batch, seed, LR schedule and widths:
 
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README);
 - ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
@@ -34,7 +34,9 @@ NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "A
 SIGNED_LOG = ['--policy.signed_log_features={"observation.state": [7]}', "--policy.signed_log_scale=0.1"]
 TDP_BEST = [*SIGNED_LOG, "--policy.tactile_encoder=conv"]  # chosen on validation seeds (README, tactile)
 BLIND = ['--policy.drop_input_features=["observation.tactile"]']
-PERTURB = ["--perturb_scale=1.0"]
+# No recovery perturbations: in the absolute-force action mode they biased the learned squeeze upward (more
+# crushes, README); the rate mode's demonstrations are used as the expert drives them.
+PERTURB: list[str] = []
 
 TIERS = {
     "smoke": Tier(
@@ -120,8 +122,9 @@ def crushed_episodes(recordings: Path, seed: int, episodes: int) -> dict[str, li
     for i in range(episodes):
         root = next(recordings.rglob(f"env_{i}")) if episodes > 1 else next(recordings.rglob("meta")).parent
         files = sorted(root.glob("data/*/*.parquet"))
-        frames = pd.concat([pd.read_parquet(f, columns=["observation.state", "action"]) for f in files])
-        state, action = (np.stack(frames[k].to_numpy()) for k in ("observation.state", "action"))
+        # lerobot-eval records the env's raw observation keys ("agent_pos" is what becomes observation.state).
+        frames = pd.concat([pd.read_parquet(f, columns=["agent_pos", "action"]) for f in files])
+        state, action = (np.stack(frames[k].to_numpy()) for k in ("agent_pos", "action"))
         rate = np.clip(action[:, 3], -SQUEEZE_RATE_MAX, SQUEEZE_RATE_MAX)
         squeeze = np.clip(squeeze_exp(squeeze_log(state[:, 7]) + rate), *GRIP_RANGE)
         env.reset(seed=seed + i)

@@ -276,7 +276,10 @@ def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
         '--policy.drop_input_features=["observation.tactile"]',
     )
     checkpoint = out / "checkpoints" / "last" / "pretrained_model"
-    assert set(json.loads((checkpoint / "config.json").read_text())["input_features"]) == {"observation.state"}
+    assert set(json.loads((checkpoint / "config.json").read_text())["input_features"]) == {
+        "observation.state",
+        "observation.environment_state",
+    }
     run_cli(
         "lerobot-eval",
         f"--policy.path={checkpoint}",

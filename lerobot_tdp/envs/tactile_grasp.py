@@ -36,11 +36,15 @@ from dataclasses import dataclass
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import spaces
 
 from ..dataset_tools import tactile_feature
+
+try:  # the [tactile] extra; the constants and helpers below (what TactileGraspEnvConfig reads) work without it
+    import mujoco
+except ImportError:
+    mujoco = None
 
 TASK_DESCRIPTION = "Grasp the fragile box and lift it 5 cm without crushing it."
 FPS = 50
@@ -224,6 +228,10 @@ class TactileGraspEnv(gym.Env):
         self.environment_state = environment_state
         self.tactile_obs_key = None if environment_state == "object_tactile" else "tactile"
         self.task = self.task_description = TASK_DESCRIPTION
+        if mujoco is None:
+            from ..extras import require
+
+            require("mujoco", "The tactile grasp env")
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.taxels, max(image_size, visualization_size)))
         self.data = mujoco.MjData(self.model)
         self._ids()
