@@ -167,6 +167,4 @@ def convert_cli() -> None:
     except (ValueError, FileExistsError) as e:
         print(f"lerobot-tdp-convert: error: {e}", file=sys.stderr)
         sys.exit(2)
-    print(
-        f"Wrote {out}: {cfg.source_key} is {'copied to' if cfg.keep_source else 'now'} observation.environment_state."
-    )
+    print(f"Wrote {out}: observation.environment_state = {' + '.join(cfg.source_keys)}.")

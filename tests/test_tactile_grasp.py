@@ -290,3 +290,35 @@ def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
         "--policy.device=cpu",
         f"--output_dir={tmp_path / 'eval'}",
     )
+
+
+def test_convert_cli_writes_touch_as_environment_state_and_names_bad_roots(tmp_path):
+    import subprocess
+
+    from lerobot_tdp.collect import collect, parse_args
+    from tests.test_cli_e2e import BIN, run_cli
+
+    data = collect(
+        parse_args(
+            [
+                "--task=tactile_grasp",
+                "--obs_type=state",
+                "--num_episodes=1",
+                "--seed=0",
+                f"--root={tmp_path / 'data'}",
+                "--num_workers=1",
+            ]
+        )
+    )
+    out = tmp_path / "converted"
+    printed = run_cli("lerobot-tdp-convert", f"--root={data}", f"--output_root={out}")
+    assert "observation.environment_state = observation.environment_state + observation.tactile" in printed
+    features = json.loads((out / "meta" / "info.json").read_text())["features"]
+    assert features["observation.environment_state"]["shape"] == [2 + 2304]
+    assert "observation.tactile" not in features
+    proc = subprocess.run(
+        [str(BIN / "lerobot-tdp-convert"), f"--root={tmp_path / 'nothing'}", f"--output_root={out}"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and "is not a LeRobot dataset" in proc.stderr
