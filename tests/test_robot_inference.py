@@ -83,13 +83,22 @@ def test_rollout_engine_acts_every_tick_from_robot_frames(checkpoint):
     # Ticks 0 and 4 are DDIM samples (clipped to the normalised range): un-normalised, they lie in the
     # action range. Streamed ticks follow the field and need not.
     assert (actions[[0, 4]].abs() <= 1.0 + 1e-5).all()
-    steps = (actions[1:] - actions[:-1]).norm(dim=-1)
-    assert (steps > 0).all(), "the action must move every tick (streaming), not hold a chunk"
-    engine.reset()
-    again = torch.stack(
-        [engine.get_action(build_dataset_frame(DATASET_FEATURES, robot_reading(t), "observation")) for t in range(2)]
-    )
-    assert again.shape == (2, 2)
+
+    def rollout(readings):
+        engine.reset()
+        torch.manual_seed(0)
+        return torch.stack(
+            [engine.get_action(build_dataset_frame(DATASET_FEATURES, r, "observation")) for r in readings]
+        )
+
+    readings = [robot_reading(t) for t in range(4)]
+    moved = readings[:2] + [{**r, "shoulder.pos": r["shoulder.pos"] + 0.8} for r in readings[2:]]
+    same, pushed = rollout(readings), rollout(moved)
+    # Reset restarts the schedule (same seed, same readings: same actions); a reading that changes mid-chunk
+    # changes the very next streamed action, without waiting for the tick-4 boundary.
+    torch.testing.assert_close(same, rollout(readings))
+    torch.testing.assert_close(pushed[:2], same[:2])
+    assert (pushed[2] - same[2]).abs().max() > 1e-4
 
 
 def test_policy_server_serves_tdp_chunks(checkpoint, tmp_path, monkeypatch):
