@@ -11,7 +11,7 @@ from lerobot.optim import AdamWConfig, DiffuserSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_STR
 
 INFERENCE_MODES = ("tdp", "stream_only", "open_loop_stream", "diffusion_only")
-TACTILE_ENCODERS = ("mlp", "conv", "pca")
+TACTILE_ENCODERS = ("auto", "mlp", "conv", "pca")
 BOUNDARY_INITS = ("noise", "warm_start", "one_step")
 NOISE_SCHEDULERS = ("DDIM", "DDPM")
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
@@ -175,8 +175,11 @@ class TDPConfig(PreTrainedConfig):
     tactile_layout: tuple[int, int, int, int] | None = None
     # Encoder of tactile vectors: "mlp" (the paper's, on the flat vector), "conv" (a small CNN per pad over its
     # taxel grid, no weight sharing; needs tactile_layout) or "pca" (a PCA basis fitted on the training data,
-    # stored in the checkpoint, then an MLP, as Reactive Diffusion Policy embeds tactile signals).
-    tactile_encoder: str = "mlp"
+    # stored in the checkpoint, then an MLP, as Reactive Diffusion Policy embeds tactile signals). "auto" (the
+    # default): "conv" when the taxel layout is known (set, or read from the dataset), else "mlp"; the choice is
+    # written into the saved config. On the tactile grasp task the CNN reads slip and the flat MLP does not
+    # (README, tactile results).
+    tactile_encoder: str = "auto"
     # Hidden and output sizes of the tactile encoders (per tactile key; "conv" gives each pad half the output).
     tactile_mlp_hidden_dim: int = 256
     tactile_feature_dim: int = 64
@@ -386,6 +389,8 @@ class TDPConfig(PreTrainedConfig):
             if not dims or any(isinstance(d, bool) or not isinstance(d, int) or not 0 <= d < size for d in dims):
                 raise ValueError(f"`observation_noise_dims['{key}']` must list dimensions in [0, {size}), got {dims}.")
         vector_tactile = {k: ft for k, ft in self.tactile_features.items() if len(ft.shape) == 1}
+        if self.tactile_encoder == "auto":
+            self.tactile_encoder = "conv" if vector_tactile and self.tactile_layout is not None else "mlp"
         if vector_tactile and self.tactile_encoder == "conv" and self.tactile_layout is None:
             raise ValueError(
                 "`tactile_encoder='conv'` needs `tactile_layout` (pads, channels, rows, cols) for "

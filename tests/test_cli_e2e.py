@@ -166,7 +166,7 @@ def run_cli_failing(name: str, *args: str) -> str:
     [
         ("--policy.k=-1", "`k` must be > 0, got -1.0"),
         ("--policy.num_inference_steps=0", "`num_inference_steps` must be an integer >= 1, got 0"),
-        ("--policy.tactile_encoder=transformer", "`tactile_encoder` must be one of ('mlp', 'conv', 'pca')"),
+        ("--policy.tactile_encoder=transformer", "`tactile_encoder` must be one of ('auto', 'mlp', 'conv', 'pca')"),
     ],
 )
 def test_invalid_policy_field_is_named_by_lerobot_train(flag, message, tiny_state_dataset, tmp_path):

@@ -1,6 +1,8 @@
 """Tactile encoders (config ``tactile_encoder``): the paper's MLP, a CNN per pad over the taxel grid, and a PCA
 embedding fitted on training data and stored with the checkpoint."""
 
+import json
+
 import pytest
 import torch
 
@@ -51,6 +53,17 @@ def test_config_selects_the_encoder(encoder, cls):
     config = tactile_config(tactile_layout=LAYOUT, tactile_encoder=encoder)
     policy = TDPPolicy(config)
     assert isinstance(policy.model.encoder.tactile_encoder("observation.tactile"), cls)
+
+
+@pytest.mark.parametrize(
+    "layout, chosen, cls", [(LAYOUT, "conv", TactileGridEncoder), (None, "mlp", TactileVectorEncoder)]
+)
+def test_auto_encoder_is_the_grid_cnn_when_the_layout_is_known(layout, chosen, cls, tmp_path):
+    policy = TDPPolicy(tactile_config(tactile_layout=layout))  # tactile_encoder left at its default, "auto"
+    assert policy.config.tactile_encoder == chosen
+    assert isinstance(policy.model.encoder.tactile_encoder("observation.tactile"), cls)
+    policy.save_pretrained(tmp_path)
+    assert json.loads((tmp_path / "config.json").read_text())["tactile_encoder"] == chosen
 
 
 def test_conv_encoder_needs_a_layout():

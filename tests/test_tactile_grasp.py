@@ -28,23 +28,24 @@ def test_gym_id_passes_the_env_checker():
     check_env(env.unwrapped, skip_render_check=True)
     assert env.spec.max_episode_steps == 300
     assert env.observation_space["tactile"].shape == (2304,)  # 2 pads × 3 channels × 16 × 24 taxels
-    assert env.observation_space["agent_pos"].shape == (9,)  # + the z command the rates move
+    assert env.observation_space["agent_pos"].shape == (8,)
     check_env(TactileGraspEnv(action_mode="target"), skip_render_check=True)
     assert TactileGraspEnv(action_mode="target").observation_space["agent_pos"].shape == (8,)
 
 
-def test_rate_actions_move_the_commands_the_state_reports():
+def test_rate_actions_move_the_squeeze_the_state_reports_and_target_the_hand():
     from lerobot_tdp.envs.tactile_grasp import squeeze_exp, squeeze_log
 
     env = TactileGraspEnv()
     obs, _ = env.reset(seed=0)
-    z0, f0 = env.command[2], env.command[3]
-    obs, *_ = env.step(np.array([0.0, 0.0, -2.0, 0.1], np.float32))  # 2 mm down, squeeze rate +0.1
-    assert env.command[2] == pytest.approx(z0 - 0.002)
+    f0 = env.command[3]
+    obs, *_ = env.step(np.array([0.001, 0.0, 0.05, 0.1], np.float32))  # hand target, squeeze rate +0.1
+    np.testing.assert_allclose(env.command[:3], [0.001, 0.0, 0.05], atol=1e-7)
     assert env.command[3] == pytest.approx(squeeze_exp(squeeze_log(f0) + 0.1))
-    assert obs["agent_pos"][7] == pytest.approx(env.command[3]) and obs["agent_pos"][8] == pytest.approx(env.command[2])
-    obs, *_ = env.step(np.array([0.0, 0.0, -50.0, 3.0], np.float32))  # beyond the rate limits: clipped
-    assert env.command[2] == pytest.approx(z0 - 0.007)
+    assert obs["agent_pos"][7] == pytest.approx(env.command[3])
+    f1 = env.command[3]
+    env.step(np.array([0.0, 0.0, 0.05, 3.0], np.float32))  # beyond the rate limit: clipped to +0.25
+    assert env.command[3] == pytest.approx(squeeze_exp(squeeze_log(f1) + 0.25))
     # action_for inverts the command integration: stepping it lands on the target (within the rate limits)
     target = np.array([0.002, -0.001, env.command[2] + 0.003, 0.45])
     for _ in range(20):  # the squeeze needs about 12 ticks at the 0.25 rate limit
@@ -174,7 +175,7 @@ def test_collected_dataset_round_trips(tmp_path):
     assert ds.num_episodes == 2
     frame = ds[0]
     assert frame["observation.tactile"].shape == (2304,)
-    assert frame["observation.state"].shape == (9,)
+    assert frame["observation.state"].shape == (8,)
     assert frame["observation.environment_state"].shape == (2,)  # the box's position, fixed for the episode
     assert frame["observation.images.top"].shape == (3, 96, 96)
     assert frame["action"].shape == (4,)

@@ -18,11 +18,12 @@ centred on the box to within a few millimetres (the expert, sent to the table's 
 so a policy needs it; LeRobot's Diffusion Policy needs an environment state or a camera anyway. With
 ``environment_state="object_tactile"`` the tactile vector is appended to it instead of coming separately (what
 DP, which reads no other low-dimensional input, needs to be given touch).
-Action (4), ``action_mode="rate"`` (the default): hand target x, y (m), the hand's z command rate (mm per tick)
-and the squeeze rate (signed-log units per tick: the squeeze command F becomes sign·s·(e^{|slog(F) + rate|} − 1),
-slog(F) = sign(F) ln(1 + |F|/s), s = 0.1 N; +0.05 ≈ +5 %); the env integrates both commands, and the state
-reports them (``grip_force``, ``z_command``). ``action_mode="target"``: hand target x, y, z (m) and the squeeze
-force (N; negative opens the fingers) directly. Why rates: a grasp holds a force it found earlier, so with
+Action (4), ``action_mode="rate"`` (the default): hand target x, y, z (m) and the squeeze rate (signed-log units
+per tick: the squeeze command F becomes sign·s·(e^{|slog(F) + rate|} − 1), slog(F) = sign(F) ln(1 + |F|/s),
+s = 0.1 N; +0.05 ≈ +5 %); the env integrates the squeeze, and the state reports it (``grip_force``).
+``action_mode="target"``: hand target x, y, z (m) and the squeeze force (N; negative opens the fingers) directly.
+The hand stays a position target in both: as a rate, the learned policy's smoothed stop overshot the grasp
+height by ~14 mm and pressed the fingers onto the table (measured: 6 of 8 validation episodes never lifted). Why rates: a grasp holds a force it found earlier, so with
 absolute targets a learned policy must reproduce its own last command to a fraction of a percent every tick, and
 any bias compounds (measured: a behaviour-cloned MLP with a training loss of 3e-4 crushed 30 of 30 boxes); as a
 rate, holding is 0 and slip drives the squeeze directly.
@@ -52,7 +53,6 @@ SUBSTEPS = 10  # 10 × 2 ms physics steps per 20 ms control tick
 MAX_EPISODE_STEPS = 300
 OBS_TYPES = ("agent_pos", "pixels_agent_pos")
 ACTION_MODES = ("rate", "target")
-Z_RATE_MAX = 5.0  # mm per tick
 SQUEEZE_RATE_MAX = 0.25  # signed-log units per tick (+28 %: above the expert's slip response, which stays <= +15 %)
 SQUEEZE_LOG_SCALE = 0.1  # N: the squeeze is linear below about this, logarithmic above
 ENVIRONMENT_STATES = ("object", "object_tactile")  # what the observation's "environment_state" holds
@@ -249,8 +249,8 @@ class TactileGraspEnv(gym.Env):
         self.command_low = np.array([*HAND_LOW, GRIP_RANGE[0]])
         self.command_high = np.array([*HAND_HIGH, GRIP_RANGE[1]])
         if action_mode == "rate":
-            low = np.array([*HAND_LOW[:2], -Z_RATE_MAX, -SQUEEZE_RATE_MAX], np.float32)
-            high = np.array([*HAND_HIGH[:2], Z_RATE_MAX, SQUEEZE_RATE_MAX], np.float32)
+            low = np.array([*HAND_LOW, -SQUEEZE_RATE_MAX], np.float32)
+            high = np.array([*HAND_HIGH, SQUEEZE_RATE_MAX], np.float32)
         else:
             low, high = self.command_low.astype(np.float32), self.command_high.astype(np.float32)
         self.action_space = spaces.Box(low, high, dtype=np.float32)
@@ -320,12 +320,12 @@ class TactileGraspEnv(gym.Env):
         return self._observation(), reward, terminated, False, self._info()
 
     def _command(self, action: np.ndarray) -> np.ndarray:
-        """The actuator command an action gives: itself ("target"), or the current command moved by the rates."""
+        """The actuator command an action gives: itself ("target"), or the hand target with the current squeeze
+        moved by the rate ("rate")."""
         if self.action_mode == "target":
             return action
-        z = self.data.ctrl[2] + action[2] * 1e-3
         squeeze = squeeze_exp(squeeze_log(self.data.ctrl[3]) + action[3])
-        return np.clip([action[0], action[1], z, squeeze], self.command_low, self.command_high)
+        return np.clip([*action[:3], squeeze], self.command_low, self.command_high)
 
     def action_for(self, target: np.ndarray) -> np.ndarray:
         """The action that moves the command to ``target`` = [x, y, z (m), squeeze (N)] in this env's action mode
@@ -333,9 +333,8 @@ class TactileGraspEnv(gym.Env):
         target = np.asarray(target, dtype=np.float64)
         if self.action_mode == "target":
             return target.astype(np.float32)
-        z_rate = (target[2] - self.data.ctrl[2]) * 1e3
         squeeze_rate = squeeze_log(target[3]) - squeeze_log(self.data.ctrl[3])
-        action = [target[0], target[1], z_rate, squeeze_rate]
+        action = [*target[:3], squeeze_rate]
         return np.clip(action, self.action_space.low, self.action_space.high).astype(np.float32)
 
     @property
@@ -401,8 +400,6 @@ class TactileGraspEnv(gym.Env):
         d = self.data
         closure = d.qpos[self._finger_qpos]
         state = [*d.qpos[self._hand_qpos], *d.qvel[self._hand_qvel], closure, d.ctrl[3]]
-        if self.action_mode == "rate":
-            state.append(d.ctrl[2])  # the z command the rates move (the squeeze command is grip_force)
         return np.array(state, np.float32)
 
     def _observation(self) -> dict:
@@ -441,15 +438,15 @@ class TactileGraspEnv(gym.Env):
 COLLECT_OBS_TYPES = {"state": "agent_pos", "image": "pixels_agent_pos"}
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "hand_vx", "hand_vy", "hand_vz", "finger_closure", "grip_force"]
 ACTION_NAMES = {"target": ["target_x", "target_y", "target_z", "grip_force"],
-                "rate": ["target_x", "target_y", "z_rate_mm", "squeeze_rate_log"]}  # fmt: skip
+                "rate": ["target_x", "target_y", "target_z", "squeeze_rate_log"]}  # fmt: skip
 
 
 def state_dim(action_mode: str) -> int:
-    return len(STATE_NAMES) + (1 if action_mode == "rate" else 0)
+    return len(STATE_NAMES)
 
 
 def state_names(action_mode: str) -> list[str]:
-    return STATE_NAMES + (["z_command"] if action_mode == "rate" else [])
+    return list(STATE_NAMES)
 
 
 def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
@@ -548,18 +545,17 @@ def perturb_grasp(rng: np.random.Generator, scale: float):
     return apply
 
 
-PERTURB_Z_RATE_MM = 0.5  # std of a burst's z-rate offset (mm per tick) at scale 1, rate mode
 PERTURB_SQUEEZE_RATE = 0.03  # std of a burst's squeeze-rate offset (signed-log units per tick) at scale 1
 
 
 def perturb_grasp_rate(rng: np.random.Generator, scale: float):
-    """One burst in rate mode: the x/y target shifted, and offsets added to the z and squeeze rates (so the
-    commands drift away from the expert's while the burst lasts)."""
-    offset = rng.normal(0.0, [*PERTURB_HAND_M[:2], PERTURB_Z_RATE_MM, PERTURB_SQUEEZE_RATE]) * scale
+    """One burst in rate mode: the hand target shifted, and an offset added to the squeeze rate (so the squeeze
+    drifts away from the expert's while the burst lasts)."""
+    offset = rng.normal(0.0, [*PERTURB_HAND_M, PERTURB_SQUEEZE_RATE]) * scale
 
     def apply(action: np.ndarray) -> np.ndarray:
         out = np.array(action, dtype=np.float64) + offset
-        out[:2] = np.clip(out[:2], HAND_LOW[:2], HAND_HIGH[:2])
+        out[:3] = np.clip(out[:3], HAND_LOW, HAND_HIGH)
         return out
 
     return apply
