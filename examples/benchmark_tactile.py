@@ -8,7 +8,9 @@ real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec
 Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``, without recovery
 perturbations), steps, batch, seed, LR schedule and widths:
 
-- ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README);
+- ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
+  encoder, signed-log squeeze state, warm-started boundary init); ``tdp_ddim2`` is the same checkpoint with the
+  paper's init (DDIM-2 from noise at every chunk boundary);
 - ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
 - ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
   and images, so it trains on a copy of the data with the tactile vector appended to the box position in
@@ -65,9 +67,14 @@ RUNS = {
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
+# The boundary init chosen on validation seeds (50000–50029, README): the streamed action re-noised to 0.25·T and
+# denoised, instead of the paper's fresh DDIM-2 sample (13 % there; DDIM-10 60 %, this 63 %).
+WARM_START = ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.25"]
 VARIANTS = {
-    "tdp": Variant("tdp"),
-    "tdp_no_tactile": Variant("tdp_no_tactile"),
+    "tdp": Variant("tdp", WARM_START),
+    "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
+    "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
+    "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
     "diffusion": Variant("diffusion", DP_DDIM10),
     "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
@@ -79,6 +86,8 @@ VARIANTS = {
 }
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
+    ("tdp", "tdp_ddim2", "clean"),
+    ("tdp", "tdp_ddim2", "disturbed"),
     ("tdp", "tdp_no_tactile", "disturbed"),
     ("tdp", "diffusion_tactile", "clean"),
     ("tdp", "diffusion_tactile", "disturbed"),
@@ -138,7 +147,7 @@ SPEC = BenchmarkSpec(
     dataset_repo_id="local/tactile_grasp_state",
     runs=RUNS,
     variants=VARIANTS,
-    default_variants=["tdp", "tdp_no_tactile", "diffusion_tactile", "diffusion"],
+    default_variants=["tdp", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"],
     conditions=conditions,
     tiers=TIERS,
     comparisons=COMPARISONS,

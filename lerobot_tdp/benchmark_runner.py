@@ -198,11 +198,8 @@ def evaluate(
     seed: int,
     out: Path,
 ) -> dict:
-    """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` exists."""
-    cached = out / "scores.json"
-    if cached.exists():
-        return json.loads(cached.read_text())
-    shutil.rmtree(out, ignore_errors=True)
+    """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` holds the same command
+    (a variant whose options changed is evaluated again)."""
     v = spec.variants[variant]
     cmd = [
         str(BIN / "lerobot-eval"),
@@ -219,7 +216,14 @@ def evaluate(
         f"--seed={seed}",
         f"--output_dir={out}",
     ]
+    cached = out / "scores.json"
+    if cached.exists():
+        scores = json.loads(cached.read_text())
+        if scores.get("command") == cmd[1:]:
+            return scores
+    shutil.rmtree(out, ignore_errors=True)
     scores = eval_scores(cmd, out, episodes, env=child_env())
+    scores["command"] = cmd[1:]
     if spec.episode_metrics is not None:
         for metric, values in spec.episode_metrics(out / "recordings", seed, episodes).items():
             scores["episodes"][metric] = values
@@ -287,10 +291,14 @@ def run_benchmark(
             entry[condition] = evaluate(spec, name, condition, env_args, final, tier, tier.eval_episodes, seed, out)
             print(f"[{time.time() - started:6.0f}s] {name} {condition}: {_brief(entry[condition])}", flush=True)
         latency_cache = work / "eval" / f"{name}_latency.json"
-        if not latency_cache.exists():
-            latency = checkpoint_tick_latency(final, variant.eval_args, tier.latency_ticks)
-            latency_cache.write_text(json.dumps(latency))
-        entry["latency_ms"] = json.loads(latency_cache.read_text())
+        cached = json.loads(latency_cache.read_text()) if latency_cache.exists() else {}
+        if cached.get("eval_args") != variant.eval_args:
+            cached = {
+                **checkpoint_tick_latency(final, variant.eval_args, tier.latency_ticks),
+                "eval_args": variant.eval_args,
+            }
+            latency_cache.write_text(json.dumps(cached))
+        entry["latency_ms"] = {k: v for k, v in cached.items() if k != "eval_args"}
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60

@@ -183,6 +183,32 @@ def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(
         comparison_pool(spec, tuning, tmp_path / "other.json")
 
 
+def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    calls = []
+
+    def fake_eval_scores(cmd, out, episodes, env=None):
+        calls.append(cmd)
+        out.mkdir(parents=True, exist_ok=True)
+        return {"pc_success": 50.0, "episodes": {"success": [True, False]}}
+
+    monkeypatch.setattr(benchmark_runner, "eval_scores", fake_eval_scores)
+    bench = _load_example("benchmark_pusht")
+    spec = copy.deepcopy(bench.make_spec("state"))
+    tier = spec.tiers["smoke"]
+
+    def evaluate():
+        return benchmark_runner.evaluate(spec, "tdp", "clean", [], tmp_path / "ckpt", tier, 2, 50000, tmp_path / "e")
+
+    evaluate()
+    evaluate()
+    assert len(calls) == 1  # the finished evaluation is reused
+    spec.variants["tdp"] = benchmark_runner.Variant("tdp", ["--policy.num_inference_steps=10"])
+    assert evaluate()["command"] == calls[-1][1:] and len(calls) == 2  # the variant changed: evaluated again
+    assert "--policy.num_inference_steps=10" in calls[-1]
+
+
 def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
     from lerobot_tdp.benchmark_runner import checkpoint_minutes
 
@@ -289,7 +315,7 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     results = json.loads(results_path.read_text())
     validate_results(results)
-    assert list(results["policies"]) == ["tdp", "tdp_no_tactile", "diffusion_tactile", "diffusion"]
+    assert list(results["policies"]) == ["tdp", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"]
     for name, entry in results["policies"].items():
         for condition in ("clean", "disturbed"):
             crushed, success = entry[condition]["episodes"]["crushed"], entry[condition]["episodes"]["success"]

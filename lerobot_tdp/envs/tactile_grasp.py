@@ -22,11 +22,11 @@ Action (4), ``action_mode="rate"`` (the default): hand target x, y, z (m) and th
 per tick: the squeeze command F becomes sign·s·(e^{|slog(F) + rate|} − 1), slog(F) = sign(F) ln(1 + |F|/s),
 s = 0.1 N; +0.05 ≈ +5 %); the env integrates the squeeze, and the state reports it (``grip_force``).
 ``action_mode="target"``: hand target x, y, z (m) and the squeeze force (N; negative opens the fingers) directly.
-The hand stays a position target in both: as a rate, the learned policy's smoothed stop overshot the grasp
-height by ~14 mm and pressed the fingers onto the table (measured: 6 of 8 validation episodes never lifted). Why rates: a grasp holds a force it found earlier, so with
-absolute targets a learned policy must reproduce its own last command to a fraction of a percent every tick, and
-any bias compounds (measured: a behaviour-cloned MLP with a training loss of 3e-4 crushed 30 of 30 boxes); as a
-rate, holding is 0 and slip drives the squeeze directly.
+Why a rate for the squeeze: a grasp holds a force it found earlier, so with an absolute force a learned policy
+must reproduce its own last command to a fraction of a percent every tick, and any bias compounds (measured: a
+behaviour-cloned MLP with a training loss of 3e-4 crushed 30 of 30 boxes); as a rate, holding is 0 and slip
+drives the squeeze directly. Why not for the hand: as a z rate, the learned policy's smoothed stop overshot the
+grasp height by ~14 mm and pressed the fingers onto the table (6 of 8 validation episodes never lifted).
 """
 
 from __future__ import annotations
