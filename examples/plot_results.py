@@ -6,7 +6,7 @@
         --out examples/results/tactile_grasp_cpu_tube.png
     python examples/plot_results.py rollout --checkpoint CKPT --seed 100000 --chunk 3 --kick_offset 2 \\
         --out examples/results/pusht_cpu_rollout.png
-    python examples/plot_results.py grasp --checkpoint CKPT --seed 100000 --disturbance \\
+    python examples/plot_results.py grasp --checkpoint CKPT --seed 100000 --disturbance [--overrides a=1,b=2] \\
         --out examples/results/tactile_grasp_cpu_episode.png
     python examples/plot_results.py curves examples/results/pusht_cpu_long.json
 
@@ -332,8 +332,8 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
             "success": bool(info["is_success"]), "crushed": bool(info["crushed"])}  # fmt: skip
 
 
-def plot_grasp(checkpoint: Path, seed: int, disturbance: bool, out: Path) -> Path:
-    ep = grasp_episode(checkpoint, seed, disturbance)
+def plot_grasp(checkpoint: Path, seed: int, disturbance: bool, out: Path, overrides: list[str] | None = None) -> Path:
+    ep = grasp_episode(checkpoint, seed, disturbance, overrides)
     ticks = np.arange(len(ep["squeeze"]))
     outcome = "success" if ep["success"] else ("crushed" if ep["crushed"] else "not lifted")
     print(f"seed {seed}: {outcome} after {len(ticks)} ticks; peak squeeze {ep['squeeze'].max():.2f} N, "
@@ -407,6 +407,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=100000)
     p.add_argument("--disturbance", action="store_true")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_init=warm_start,k=2")
     p = sub.add_parser("tube")
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--dataset", type=Path, required=True)
@@ -426,7 +427,8 @@ def main() -> None:
     elif args.figure == "curves":
         out = plot_curves(args.results, args.out or args.results.with_name(args.results.stem + "_curves.png"))
     elif args.figure == "grasp":
-        out = plot_grasp(args.checkpoint, args.seed, args.disturbance, args.out)
+        overrides = [f"--{o}" for o in args.overrides.split(",") if o]
+        out = plot_grasp(args.checkpoint, args.seed, args.disturbance, args.out, overrides)
     elif args.figure == "rollout":
         out = plot_rollout(args.checkpoint, args.seed, args.chunk, args.kick_offset, args.out)
     else:
