@@ -16,7 +16,9 @@ under which a(τ) - ξ(τ) = (a(0) - ξ(0)) · e^{-kτ}. Training actions are dr
     a ~ N(ξ(τ), σ(τ)² I),    σ(τ) = σ0 · e^{-kτ}.
 
 Everything here is a pure function of tensors, batched over the leading dimension B, with A the action
-dimension. No network, no config.
+dimension. No network, no config. The stream loss passes M = 2 knots (one segment, a[now−1] → a[now], with
+per-sample knot times); the M-knot form stays because it is the paper's definition over a whole chunk, which the
+unit tests check the 2-knot use against, and one ``searchsorted`` costs nothing at M = 2.
 """
 
 from __future__ import annotations
