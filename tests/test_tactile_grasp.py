@@ -246,23 +246,19 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     assert info["n_episodes"] == 2 and len(info["video_paths"]) >= 1
 
 
+def collect_one_state_episode(root):
+    """One expert episode (seed 0, state observations) recorded by lerobot-tdp-collect's collect()."""
+    from lerobot_tdp.collect import collect, parse_args
+
+    args = ["--task=tactile_grasp", "--obs_type=state", "--num_episodes=1", "--seed=0", f"--root={root}"]
+    return collect(parse_args([*args, "--num_workers=1"]))
+
+
 @pytest.mark.e2e
 def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
-    from lerobot_tdp.collect import collect, parse_args
     from tests.test_cli_e2e import TINY_POLICY, run_cli
 
-    data = collect(
-        parse_args(
-            [
-                "--task=tactile_grasp",
-                "--obs_type=state",
-                "--num_episodes=1",
-                "--seed=0",
-                f"--root={tmp_path / 'data'}",
-                "--num_workers=1",
-            ]
-        )
-    )
+    data = collect_one_state_episode(tmp_path / "data")
     out = tmp_path / "train"
     run_cli(
         "lerobot-train",
@@ -296,21 +292,9 @@ def test_drop_input_features_trains_a_tactile_blind_policy(tmp_path):
 def test_convert_cli_writes_touch_as_environment_state_and_names_bad_roots(tmp_path):
     import subprocess
 
-    from lerobot_tdp.collect import collect, parse_args
     from tests.test_cli_e2e import BIN, run_cli
 
-    data = collect(
-        parse_args(
-            [
-                "--task=tactile_grasp",
-                "--obs_type=state",
-                "--num_episodes=1",
-                "--seed=0",
-                f"--root={tmp_path / 'data'}",
-                "--num_workers=1",
-            ]
-        )
-    )
+    data = collect_one_state_episode(tmp_path / "data")
     out = tmp_path / "converted"
     printed = run_cli("lerobot-tdp-convert", f"--root={data}", f"--output_root={out}")
     assert "observation.environment_state = observation.environment_state + observation.tactile" in printed
