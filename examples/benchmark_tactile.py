@@ -39,6 +39,10 @@ BLIND = ['--policy.drop_input_features=["observation.tactile"]']
 # No recovery perturbations: in the absolute-force action mode they biased the learned squeeze upward (more
 # crushes, README); the rate mode's demonstrations are used as the expert drives them.
 PERTURB: list[str] = []
+# Recovery demonstrations for the squeeze alone (the `tdp_recovery` run): the same seeds, with seeded bursts added
+# to the executed squeeze rate while the expert's own rate is recorded, so the data shows the expert winning back
+# a box that slips after the squeeze dropped (and easing off after it rose).
+RECOVERY_SQUEEZE = ["--perturb_scale=1.0", "--perturb_dims=[3]"]
 
 TIERS = {
     "smoke": Tier(
@@ -58,6 +62,7 @@ TIERS = {
 RUNS = {
     "tdp": Run("tdp", TDP_BEST),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
+    "tdp_recovery": Run("tdp", TDP_BEST, dataset="recovery_squeeze"),
     "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
     "diffusion": Run("diffusion"),  # reads state + environment state (the box position): no touch
     "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
@@ -73,6 +78,7 @@ WARM_START = ["--policy.boundary_init=warm_start", "--policy.warm_start_strength
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
+    "tdp_recovery": Variant("tdp_recovery", WARM_START),
     "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
     "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
@@ -98,6 +104,8 @@ COMPARISONS = [
     ("tdp_conv", "tdp_mlp", "clean"),
     ("tdp_pca", "tdp_mlp", "clean"),
     ("tdp", "tdp_linear_state_force", "clean"),
+    ("tdp_recovery", "tdp", "clean"),
+    ("tdp_recovery", "tdp", "disturbed"),
 ]
 
 
@@ -152,6 +160,7 @@ SPEC = BenchmarkSpec(
     tiers=TIERS,
     comparisons=COMPARISONS,
     derived_datasets={"touch_as_env_state": touch_as_env_state},
+    extra_collections={"recovery_squeeze": RECOVERY_SQUEEZE},
     train_common=train_common,
     episode_metrics=crushed_episodes,
     description=__doc__,

@@ -98,6 +98,9 @@ class BenchmarkSpec:
     tiers: dict[str, Tier]
     comparisons: list[tuple[str, str, str]] = field(default_factory=list)
     derived_datasets: dict[str, Callable[[Path, Path], None]] = field(default_factory=dict)  # name → (src, dst)
+    # Further collections of the same seeds and episode count, each with its own extra lerobot-tdp-collect flags
+    # (e.g. recovery perturbations): name → flags. Collected into <work>/data_<name> when a chosen run needs it.
+    extra_collections: dict[str, list[str]] = field(default_factory=dict)
     # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes) →
     # {metric: [value per episode]}; each metric's mean (in %) joins the scores as "pc_<metric>".
     episode_metrics: Callable[[Path, int, int], dict[str, list]] | None = None
@@ -233,6 +236,60 @@ def evaluate(
     return scores
 
 
+def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
+    """Collect ``tier.episodes`` demonstrations from seed 0 into ``root`` unless a finished collection is there."""
+    if (root / "meta" / "collection.json").exists():
+        return
+    cmd = [
+        str(BIN / "lerobot-tdp-collect"),
+        *collect_args,
+        f"--num_episodes={tier.episodes}",
+        "--seed=0",
+        f"--root={root}",
+        "--num_workers=2",
+        "--overwrite=true",
+    ]
+    run_cli(cmd, log, env=child_env())
+
+
+def _extra_collections(spec: BenchmarkSpec, datasets: dict[str, Path]) -> dict[str, dict]:
+    """The extra collections this benchmark trained on: their flags and what the collection recorded."""
+    used = {}
+    for name, flags in spec.extra_collections.items():
+        if name in datasets:
+            collection = json.loads((datasets[name] / "meta" / "collection.json").read_text())
+            saved = [e["length"] for e in collection["episodes"] if e["saved"]]
+            used[name] = {
+                "collect": [*spec.collect_args, *flags],
+                "episodes": len(saved),
+                "frames": int(sum(saved)),
+                "expert_attempts": collection["attempts"],
+                "perturbation": collection.get("perturbation"),
+            }
+    return used
+
+
+def prepare_datasets(spec: BenchmarkSpec, tier: Tier, work: Path, variants: list[str]) -> tuple[dict, dict[str, Path]]:
+    """Collect (or reuse) the demonstrations and every dataset the chosen variants' runs train on; return the
+    demonstrations' collection record and the datasets by name ("demos" + derived / extra ones)."""
+    data = work / "data"
+    collect(spec.collect_args, tier, data, work / "collect.log")
+    collection = json.loads((data / "meta" / "collection.json").read_text())
+    needed = {spec.runs[spec.variants[v].run].dataset for v in variants}
+    datasets = {"demos": data}
+    for name in sorted(needed - {"demos"}):
+        target = work / f"data_{name}"
+        if name in spec.extra_collections:
+            collect([*spec.collect_args, *spec.extra_collections[name]], tier, target, work / f"collect_{name}.log")
+        elif name in spec.derived_datasets:
+            if not (target / "meta" / "info.json").exists():
+                spec.derived_datasets[name](data, target)
+        else:
+            raise ValueError(f"run dataset {name!r} is neither 'demos', a derived dataset nor an extra collection.")
+        datasets[name] = target
+    return collection, datasets
+
+
 def run_benchmark(
     spec: BenchmarkSpec,
     tier_name: str,
@@ -245,28 +302,7 @@ def run_benchmark(
     tier = spec.tiers[tier_name]
     seed = SEEDS[seeds]
     started = time.time()
-    data = work / "data"
-    if not (data / "meta" / "collection.json").exists():
-        run_cli(
-            [
-                str(BIN / "lerobot-tdp-collect"),
-                *spec.collect_args,
-                f"--num_episodes={tier.episodes}",
-                "--seed=0",
-                f"--root={data}",
-                "--num_workers=2",
-                "--overwrite=true",
-            ],
-            work / "collect.log",
-            env=child_env(),
-        )
-    collection = json.loads((data / "meta" / "collection.json").read_text())
-    datasets = {"demos": data}
-    for name, derive in spec.derived_datasets.items():
-        target = work / f"data_{name}"
-        if not (target / "meta" / "info.json").exists():
-            derive(data, target)
-        datasets[name] = target
+    collection, datasets = prepare_datasets(spec, tier, work, variants)
     print(f"[{time.time() - started:6.0f}s] data ready: {collection['attempts']} attempts", flush=True)
 
     runs = {}
@@ -284,6 +320,7 @@ def run_benchmark(
         entry = {
             "train_run": variant.run,
             "train_overrides": spec.runs[variant.run].train_args,
+            "train_dataset": spec.runs[variant.run].dataset,
             "eval_overrides": variant.eval_args,
         }
         for condition, env_args in conditions.items():
@@ -332,6 +369,7 @@ def run_benchmark(
             "expert_attempts": collection["attempts"],
             "seed": collection["seed"],
             "perturbation": collection.get("perturbation"),
+            **({"extra_collections": used} if (used := _extra_collections(spec, datasets)) else {}),
         },
         "budget": {
             **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},

@@ -209,6 +209,35 @@ def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeyp
     assert "--policy.num_inference_steps=10" in calls[-1]
 
 
+def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    collected = []
+
+    def fake_run_cli(cmd, log, env=None, mode="w"):
+        root = Path(next(a for a in cmd if a.startswith("--root=")).split("=", 1)[1])
+        collected.append((root.name, cmd))
+        (root / "meta").mkdir(parents=True)
+        (root / "meta" / "collection.json").write_text(json.dumps({"attempts": 3, "episodes": []}))
+        return 0, 0.0
+
+    monkeypatch.setattr(benchmark_runner, "run_cli", fake_run_cli)
+    spec = _load_example("benchmark_tactile").SPEC
+    tier = spec.tiers["smoke"]
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp", "tdp_no_tactile"])
+    assert [name for name, _ in collected] == ["data"] and set(datasets) == {"demos"}  # nothing else needed
+
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp", "tdp_recovery"])
+    assert datasets["recovery_squeeze"] == tmp_path / "data_recovery_squeeze"
+    assert [name for name, _ in collected] == ["data", "data_recovery_squeeze"]  # the demos were reused
+    flags = collected[-1][1]
+    assert "--perturb_dims=[3]" in flags and "--perturb_scale=1.0" in flags and "--seed=0" in flags
+    assert f"--num_episodes={tier.episodes}" in flags
+
+    benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_recovery"])
+    assert len(collected) == 2  # a finished collection is reused
+
+
 def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
     from lerobot_tdp.benchmark_runner import checkpoint_minutes
 
