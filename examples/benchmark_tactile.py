@@ -19,6 +19,10 @@ perturbations), steps, batch, seed, LR schedule and widths:
 - ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
   ``observation.environment_state``).
 
+Validation runs (not in the default set; README, tactile steps 9–10): ``tdp_recovery`` and ``tdp_recovery_hand``
+train ``tdp``'s configuration on recollections of the same seeds with recovery perturbations on the squeeze rate,
+or on the hand's height and the squeeze (extra collections, made only when chosen).
+
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
 """
@@ -43,6 +47,9 @@ PERTURB: list[str] = []
 # to the executed squeeze rate while the expert's own rate is recorded, so the data shows the expert winning back
 # a box that slips after the squeeze dropped (and easing off after it rose).
 RECOVERY_SQUEEZE = ["--perturb_scale=1.0", "--perturb_dims=[3]"]
+# ... and for the hand's height with the squeeze (`tdp_recovery_hand`), twice the scale (4 mm, 0.06 a tick): the
+# hand rising on while the pads slip is the failure measured on validation seeds (README, step 9).
+RECOVERY_HAND_SQUEEZE = ["--perturb_scale=2.0", "--perturb_dims=[2,3]"]
 
 TIERS = {
     "smoke": Tier(
@@ -63,6 +70,7 @@ RUNS = {
     "tdp": Run("tdp", TDP_BEST),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
     "tdp_recovery": Run("tdp", TDP_BEST, dataset="recovery_squeeze"),
+    "tdp_recovery_hand": Run("tdp", TDP_BEST, dataset="recovery_hand_squeeze"),
     "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
     "diffusion": Run("diffusion"),  # reads state + environment state (the box position): no touch
     "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
@@ -79,6 +87,7 @@ VARIANTS = {
     "tdp": Variant("tdp", WARM_START),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
     "tdp_recovery": Variant("tdp_recovery", WARM_START),
+    "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
     "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
@@ -106,6 +115,8 @@ COMPARISONS = [
     ("tdp", "tdp_linear_state_force", "clean"),
     ("tdp_recovery", "tdp", "clean"),
     ("tdp_recovery", "tdp", "disturbed"),
+    ("tdp_recovery_hand", "tdp", "clean"),
+    ("tdp_recovery_hand", "tdp", "disturbed"),
 ]
 
 
@@ -160,7 +171,7 @@ SPEC = BenchmarkSpec(
     tiers=TIERS,
     comparisons=COMPARISONS,
     derived_datasets={"touch_as_env_state": touch_as_env_state},
-    extra_collections={"recovery_squeeze": RECOVERY_SQUEEZE},
+    extra_collections={"recovery_squeeze": RECOVERY_SQUEEZE, "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE},
     train_common=train_common,
     episode_metrics=crushed_episodes,
     description=__doc__,
