@@ -252,21 +252,30 @@ def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
     run_cli(cmd, log, env=child_env())
 
 
-def _extra_collections(spec: BenchmarkSpec, datasets: dict[str, Path]) -> dict[str, dict]:
-    """The extra collections this benchmark trained on: their flags and what the collection recorded."""
-    used = {}
-    for name, flags in spec.extra_collections.items():
-        if name in datasets:
-            collection = json.loads((datasets[name] / "meta" / "collection.json").read_text())
-            saved = [e["length"] for e in collection["episodes"] if e["saved"]]
-            used[name] = {
-                "collect": [*spec.collect_args, *flags],
-                "episodes": len(saved),
-                "frames": int(sum(saved)),
-                "expert_attempts": collection["attempts"],
-                "perturbation": collection.get("perturbation"),
-            }
-    return used
+def collection_summary(collect_args: list[str], collection: dict) -> dict:
+    """What a results file records of one collection: its flags and what ``meta/collection.json`` says."""
+    lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
+    return {
+        "collect": collect_args,
+        "episodes": len(lengths),
+        "frames": int(sum(lengths)),
+        "expert_attempts": collection["attempts"],
+        "seed": collection["seed"],
+        "perturbation": collection.get("perturbation"),
+    }
+
+
+def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, Path]) -> dict:
+    """The demonstrations' summary, plus each extra collection a chosen run trained on."""
+    summary = collection_summary(spec.collect_args, collection)
+    extra = {
+        name: collection_summary(
+            [*spec.collect_args, *flags], json.loads((datasets[name] / "meta" / "collection.json").read_text())
+        )
+        for name, flags in spec.extra_collections.items()
+        if name in datasets
+    }
+    return {**summary, "extra_collections": extra} if extra else summary
 
 
 def prepare_datasets(spec: BenchmarkSpec, tier: Tier, work: Path, variants: list[str]) -> tuple[dict, dict[str, Path]]:
@@ -357,20 +366,11 @@ def run_benchmark(
                 curves[name].append(point)
                 print(f"[{time.time() - started:6.0f}s] curve {name} @ {step}", flush=True)
 
-    lengths = [e["length"] for e in collection["episodes"] if e["saved"]]
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
         "date": time.strftime("%Y-%m-%d"),
-        "dataset": {
-            "collect": spec.collect_args,
-            "episodes": len(lengths),
-            "frames": int(sum(lengths)),
-            "expert_attempts": collection["attempts"],
-            "seed": collection["seed"],
-            "perturbation": collection.get("perturbation"),
-            **({"extra_collections": used} if (used := _extra_collections(spec, datasets)) else {}),
-        },
+        "dataset": dataset_summary(spec, collection, datasets),
         "budget": {
             **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
             "widths": list(tier.widths),
