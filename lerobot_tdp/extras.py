@@ -3,14 +3,21 @@
 pip install lerobot_policy_tdp            # the tdp policy, its processors and encoders
 pip install "lerobot_policy_tdp[pusht]"   # + gym-pusht, pymunk, shapely: Push-T, its expert and kicks
 pip install "lerobot_policy_tdp[tactile]" # + mujoco: the tactile grasp task
-pip install "lerobot_policy_tdp[sim]"     # both
+pip install "lerobot_policy_tdp[robotics]"  # + gymnasium-robotics: Fetch pick-and-place, Shadow-hand touch
+pip install "lerobot_policy_tdp[sim]"     # all of them
 """
 
 from __future__ import annotations
 
 import importlib
 
-EXTRAS = {"gym_pusht": "pusht", "pymunk": "pusht", "shapely": "pusht", "mujoco": "tactile"}
+EXTRAS = {
+    "gym_pusht": "pusht",
+    "pymunk": "pusht",
+    "shapely": "pusht",
+    "mujoco": "tactile",
+    "gymnasium_robotics": "robotics",
+}
 
 
 def require(module: str, purpose: str):

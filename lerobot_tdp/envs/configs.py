@@ -1,5 +1,6 @@
 """LeRobot env types provided by this package (registered when ``lerobot_tdp`` is imported, which LeRobot's
-CLIs do through the plugin loader): ``--env.type=pusht_disturbed`` and ``--env.type=tactile_grasp``."""
+CLIs do through the plugin loader): ``--env.type=pusht_disturbed``, ``--env.type=tactile_grasp`` and
+``--env.type=fetch_pick_place`` and ``--env.type=shadow_hand_touch``."""
 
 from __future__ import annotations
 
@@ -154,4 +155,105 @@ class TactileGraspEnvConfig(EnvConfig):
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
         factory = functools.partial(make_tactile_grasp, self.gym_kwargs, self.episode_length)
+        return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}
+
+
+def make_fetch_pick_place(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
+    """One FetchPickPlaceEnv behind gymnasium's TimeLimit; module-level for AsyncVectorEnv's workers."""
+    from .fetch_pick_place import FetchPickPlaceEnv
+
+    return gym.wrappers.TimeLimit(FetchPickPlaceEnv(**gym_kwargs), max_episode_steps=max_episode_steps)
+
+
+@EnvConfig.register_subclass("fetch_pick_place")
+@dataclass
+class FetchPickPlaceEnvConfig(EnvConfig):
+    """gymnasium-robotics' ``FetchPickAndPlace-v4`` in LeRobot's keys (``lerobot_tdp.envs.fetch_pick_place``):
+    ``observation.state`` (gripper position, velocity, fingers), ``observation.environment_state`` (the block
+    relative to the gripper, and the goal), a 4-D action. Needs the ``robotics`` extra."""
+
+    task: str | None = "FetchPickAndPlace-v4"
+    fps: int = 25
+    episode_length: int = 100
+    render_mode: str = "rgb_array"
+    # Side of the square frames of rollout videos.
+    visualization_size: int = 256
+    # Knock the carried block out of the fingers once, at a seeded tick and place (reactivity test).
+    disturbance: bool = False
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        from .fetch_pick_place import ENV_STATE_NAMES, STATE_NAMES
+
+        if self.episode_length < 1:
+            raise ValueError(f"--env.episode_length must be >= 1, got {self.episode_length}.")
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_NAMES),)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(len(ENV_STATE_NAMES),)),
+        }
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE, "environment_state": OBS_ENV_STATE}
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "render_mode": self.render_mode,
+            "visualization_size": self.visualization_size,
+            "disturbance": self.disturbance,
+        }
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        factory = functools.partial(make_fetch_pick_place, self.gym_kwargs, self.episode_length)
+        return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}
+
+
+def make_shadow_hand_touch(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
+    """One ShadowHandTouchEnv behind gymnasium's TimeLimit; module-level for AsyncVectorEnv's workers."""
+    from .shadow_hand_touch import ShadowHandTouchEnv
+
+    return gym.wrappers.TimeLimit(ShadowHandTouchEnv(**gym_kwargs), max_episode_steps=max_episode_steps)
+
+
+@EnvConfig.register_subclass("shadow_hand_touch")
+@dataclass
+class ShadowHandTouchEnvConfig(EnvConfig):
+    """gymnasium-robotics' ``HandManipulate*_ContinuousTouchSensors`` tasks (``--env.task``) in LeRobot's keys
+    (``lerobot_tdp.envs.shadow_hand_touch``): the 92 touch readings as ``observation.tactile``, the hand and the
+    object as ``observation.state``, the goal pose as ``observation.environment_state``; 20-D action. Needs the
+    ``robotics`` extra; no expert comes with it (bring demonstrations)."""
+
+    task: str | None = "HandManipulateBlock_ContinuousTouchSensors-v1"
+    fps: int = 25
+    episode_length: int = 100
+    render_mode: str = "rgb_array"
+    visualization_size: int = 256
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        from .shadow_hand_touch import N_ACTION, N_GOAL, N_STATE, N_TOUCH, check_task
+
+        check_task(self.task)
+        if self.episode_length < 1:
+            raise ValueError(f"--env.episode_length must be >= 1, got {self.episode_length}.")
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(N_ACTION,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(N_STATE,)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(N_GOAL,)),
+            "tactile": PolicyFeature(type=FeatureType.STATE, shape=(N_TOUCH,)),
+        }
+        self.features_map = {
+            ACTION: ACTION,
+            "agent_pos": OBS_STATE,
+            "environment_state": OBS_ENV_STATE,
+            "tactile": "observation.tactile",
+        }
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {"task": self.task, "render_mode": self.render_mode, "visualization_size": self.visualization_size}
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        factory = functools.partial(make_shadow_hand_touch, self.gym_kwargs, self.episode_length)
         return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}

@@ -132,7 +132,30 @@ def _tactile_grasp() -> Task:
     return TactileGraspTask()
 
 
-TASKS = {"pusht": _pusht, "tactile_grasp": _tactile_grasp}
+def _fetch_pick_place() -> Task:
+    from ..extras import require
+
+    require("gymnasium_robotics", "The fetch_pick_place task")
+    from .fetch_pick_place import FetchPickPlaceTask
+
+    return FetchPickPlaceTask()
+
+
+def _shadow_hand_touch() -> Task:
+    from ..extras import require
+
+    require("gymnasium_robotics", "The shadow_hand_touch task")
+    from .shadow_hand_touch import ShadowHandTouchTask
+
+    return ShadowHandTouchTask()
+
+
+TASKS = {
+    "pusht": _pusht,
+    "tactile_grasp": _tactile_grasp,
+    "fetch_pick_place": _fetch_pick_place,
+    "shadow_hand_touch": _shadow_hand_touch,
+}
 
 
 def get_task(name: str) -> Task:
