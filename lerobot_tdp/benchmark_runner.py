@@ -307,6 +307,7 @@ def run_benchmark(
     variants: list[str],
     seeds: str = "evaluation",
     compare_with: Path | None = None,
+    curves_wanted: bool = True,
 ) -> dict:
     tier = spec.tiers[tier_name]
     seed = SEEDS[seeds]
@@ -349,7 +350,7 @@ def run_benchmark(
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
         policies[name] = entry
-        if tier.curve_steps:
+        if tier.curve_steps and curves_wanted:
             curves[name] = []
             for step in (*tier.curve_steps, tier.steps):
                 point = {"step": step, "train_wall_min": run["checkpoint_wall_min"].get(step)}
@@ -432,6 +433,12 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
         help="results file on the same seeds whose policies join the paired comparisons",
     )
     parser.add_argument(
+        "--curves",
+        choices=["true", "false"],
+        default="true",
+        help="evaluate the tier's earlier checkpoints too (learning curves); false: the final checkpoint only",
+    )
+    parser.add_argument(
         "--policies",
         default=",".join(spec.default_variants),
         help="comma-separated names from " + ",".join(spec.variants),
@@ -444,4 +451,4 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
     suffix = args.tier if args.seeds == "evaluation" else f"{args.tier}_validation"
     work = args.work_dir or Path("outputs/benchmark") / f"{spec.name}_{args.tier}"
     results = args.results or Path("examples/results") / f"{spec.name}_{suffix}.json"
-    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with)
+    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with, args.curves == "true")

@@ -379,3 +379,43 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     )
     assert plot.returncode == 0, plot.stderr[-3000:]
     assert out.stat().st_size > 10_000
+
+
+def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tmp_path, monkeypatch):
+    import dataclasses
+
+    from lerobot_tdp import benchmark_runner
+
+    evaluated = []
+    scores = {"pc_success": 50.0, "avg_max_reward": 0.5, "mean_steps_success": 10.0}
+    monkeypatch.setattr(
+        benchmark_runner, "prepare_datasets", lambda *a: ({"attempts": 3, "episodes": []}, {"demos": tmp_path})
+    )
+    monkeypatch.setattr(benchmark_runner, "dataset_summary", lambda *a: {})
+    run = {"checkpoint_dir": tmp_path / "run", "samples_per_s": 1.0, "checkpoint_wall_min": {3000: 1.0}, "wall_s": 60.0}
+    monkeypatch.setattr(benchmark_runner, "train", lambda *a: {**run, "peak_rss_mb": 1.0})
+    monkeypatch.setattr(benchmark_runner, "checkpoint_tick_latency", lambda *a: {"mean": 1.0, "p99": 1.0, "max": 1.0})
+    monkeypatch.setattr(benchmark_runner, "write_results", lambda *a, **k: None)
+
+    def fake_evaluate(spec, variant, condition, env_args, checkpoint, tier, episodes, seed, out):
+        evaluated.append((variant, condition, checkpoint.parent.name, episodes))
+        return dict(scores)
+
+    monkeypatch.setattr(benchmark_runner, "evaluate", fake_evaluate)
+    spec = dataclasses.replace(_load_example("benchmark_pusht").make_spec("state"), comparisons=[])
+    tier = dataclasses.replace(spec.tiers["smoke"], steps=6000, curve_steps=(3000,), curve_episodes=1)
+    spec.tiers["curved"] = tier
+    (tmp_path / "eval").mkdir()
+    results = benchmark_runner.run_benchmark(spec, "curved", tmp_path, tmp_path / "r.json", ["tdp"])
+    assert sorted(evaluated) == sorted(
+        [("tdp", c, "006000", tier.eval_episodes) for c in ("clean", "disturbed")]
+        + [("tdp", c, "003000", 1) for c in ("clean", "disturbed")]
+    )
+    assert [p["step"] for p in results["curves"]["tdp"]] == [3000, 6000]
+    assert results["curves"]["tdp"][0]["train_wall_min"] == 1.0
+
+    evaluated.clear()
+    results = benchmark_runner.run_benchmark(
+        spec, "curved", tmp_path, tmp_path / "r.json", ["tdp"], curves_wanted=False
+    )
+    assert {e[2] for e in evaluated} == {"006000"} and "curves" not in results
