@@ -76,6 +76,7 @@ class FetchPickPlaceEnv(gym.Env):
         self.render_mode, self.disturbance = render_mode, disturbance
         self.task = self.task_description = TASK_DESCRIPTION
         self.fetch = make_fetch_env(render_mode, visualization_size)  # its model, data and goal: for experts, tests
+        self.fetch_observation: dict = {}  # the last observation in gymnasium-robotics' own keys
         self.observation_space = spaces.Dict(
             {
                 "agent_pos": spaces.Box(-np.inf, np.inf, (len(STATE_NAMES),), np.float32),
@@ -95,7 +96,7 @@ class FetchPickPlaceEnv(gym.Env):
         self._displace_at, self._t = None, 0
         self.displacements = []
         obs, info = self.fetch.reset(seed=seed, options=options)
-        self._last = obs
+        self.fetch_observation = obs
         return split_fetch_observation(obs), {"is_success": bool(info.get("is_success", False))}
 
     def step(self, action):
@@ -104,7 +105,7 @@ class FetchPickPlaceEnv(gym.Env):
             raise ValueError(f"fetch_pick_place action must have shape (4,), got {action.shape}.")
         displacement = self._maybe_displace() if self.disturbance else None
         obs, reward, _, _, info = self.fetch.step(np.clip(action, -1.0, 1.0))
-        self._last, self._t = obs, self._t + 1
+        self.fetch_observation, self._t = obs, self._t + 1
         success = bool(info["is_success"])
         info = {"is_success": success}
         if displacement is not None:
@@ -120,7 +121,7 @@ class FetchPickPlaceEnv(gym.Env):
     def block_height(self) -> float:
         """The block's height above its resting height on the table (m)."""
         u = self.fetch
-        return float(self._last["achieved_goal"][2] - u.height_offset)
+        return float(self.fetch_observation["achieved_goal"][2] - u.height_offset)
 
     def _maybe_displace(self) -> dict | None:
         if self.displacements:
@@ -132,8 +133,11 @@ class FetchPickPlaceEnv(gym.Env):
         return self._displace()
 
     def _displace(self) -> dict:
+        import mujoco
+        from gymnasium_robotics.utils import mujoco_utils
+
         u = self.fetch
-        qpos = u._utils.get_joint_qpos(u.model, u.data, "object0:joint")  # (7,) x y z qw qx qy qz
+        qpos = mujoco_utils.get_joint_qpos(u.model, u.data, "object0:joint")  # (7,) x y z qw qx qy qz
         centre, reach = u.initial_gripper_xpos[:2], u.obj_range
         for _ in range(20):
             angle = self._rng.uniform(0, 2 * math.pi)
@@ -144,9 +148,9 @@ class FetchPickPlaceEnv(gym.Env):
         else:
             xy = np.clip(xy, centre - reach, centre + reach)
         new = np.array([*xy, u.height_offset, 1.0, 0.0, 0.0, 0.0])
-        u._utils.set_joint_qpos(u.model, u.data, "object0:joint", new)
-        u._utils.set_joint_qvel(u.model, u.data, "object0:joint", np.zeros(6))
-        u._mujoco.mj_forward(u.model, u.data)
+        mujoco_utils.set_joint_qpos(u.model, u.data, "object0:joint", new)
+        mujoco_utils.set_joint_qvel(u.model, u.data, "object0:joint", np.zeros(6))
+        mujoco.mj_forward(u.model, u.data)
         event = {"step": self._t, "displacement": [float(xy[0] - qpos[0]), float(xy[1] - qpos[1])]}
         self.displacements.append(event)
         return event

@@ -33,7 +33,7 @@ class FetchPickPlaceExpert:
 
     def act(self, env) -> np.ndarray:
         """Next action for a ``FetchPickPlaceEnv`` (reads its last observation)."""
-        obs = env._last
+        obs = env.fetch_observation  # gymnasium-robotics' own observation dict
         o = obs["observation"]
         grip, block, goal = o[0:3], o[3:6], np.asarray(obs["desired_goal"])
         table = env.fetch.height_offset
