@@ -13,22 +13,10 @@ carried block knocked out of the fingers once, at a seeded tick and place: the p
 
 from __future__ import annotations
 
-from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
+from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main, matched_train_args, smoke_tier
 
-NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
 TIERS = {
-    "smoke": Tier(
-        episodes=3,
-        steps=4,
-        batch_size=4,
-        widths=(32, 64),
-        lr=1e-3,
-        warmup=1,
-        eval_episodes=2,
-        episode_length=12,
-        num_workers=0,
-        latency_ticks=16,
-    ),
+    "smoke": smoke_tier(12),
     "cpu": Tier(
         episodes=200,
         steps=4000,
@@ -61,13 +49,6 @@ COMPARISONS = [
 ]
 
 
-def train_common(run: Run, tier: Tier) -> list[str]:
-    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
-    if run.policy_type == "diffusion":  # DP at the horizon TDP streams over (LeRobot's default is 64 / 32)
-        args += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-    return args
-
-
 def conditions(tier: Tier) -> dict[str, list[str]]:
     return {
         "clean": ["--env.type=fetch_pick_place"],
@@ -85,7 +66,7 @@ SPEC = BenchmarkSpec(
     conditions=conditions,
     tiers=TIERS,
     comparisons=COMPARISONS,
-    train_common=train_common,
+    train_common=matched_train_args,
     description=__doc__,
 )
 

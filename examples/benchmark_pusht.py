@@ -24,25 +24,12 @@ from __future__ import annotations
 
 import argparse
 
-from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
+from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main, matched_train_args, smoke_tier
 
-NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
 OBS = {"state": ("state", "environment_state_agent_pos"), "image": ("image", "pixels_agent_pos")}  # collect, env
 
 TIERS = {
-    "smoke": Tier(
-        episodes=3,
-        steps=4,
-        batch_size=4,
-        widths=(32, 64),
-        lr=1e-3,
-        warmup=1,
-        eval_episodes=2,
-        episode_length=24,
-        num_workers=0,
-        latency_ticks=16,
-        extra={"kick_first_step": 3, "kick_last_step": 12},
-    ),
+    "smoke": smoke_tier(24, kick_first_step=3, kick_last_step=12),
     "cpu": Tier(episodes=100, steps=6000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=50),
     "cpu_long": Tier(
         episodes=100,
@@ -189,13 +176,6 @@ COMPARISONS = [
 ]
 
 
-def train_common(run: Run, tier: Tier) -> list[str]:
-    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
-    if run.policy_type == "diffusion":  # Diffusion Policy's Push-T shape (LeRobot's default is horizon 64 / 32)
-        args += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-    return args
-
-
 def make_spec(obs: str) -> BenchmarkSpec:
     collect_obs, env_obs = OBS[obs]
 
@@ -214,7 +194,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         conditions=conditions,
         tiers=TIERS if obs == "state" else IMAGE_TIERS,
         comparisons=COMPARISONS,
-        train_common=train_common,
+        train_common=matched_train_args,
         description=__doc__,
     )
 

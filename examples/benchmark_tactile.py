@@ -2,6 +2,7 @@
 real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
     python examples/benchmark_tactile.py --tier=cpu          # 5 variants, 100 seeds x 2 (~3 h on 2 cores, resumable)
+    python examples/benchmark_tactile.py --tier=cpu_long     # 12k steps, curve at 4k / 8k (resumable)
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
@@ -33,9 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
+from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main, matched_train_args, smoke_tier
 
-NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
 # The squeeze the state reports (the last command, state[7]) normalised in signed log, as its rate is.
 SIGNED_LOG = ['--policy.signed_log_features={"observation.state": [7]}', "--policy.signed_log_scale=0.1"]
 TDP_BEST = [*SIGNED_LOG, "--policy.tactile_encoder=conv"]  # chosen on validation seeds (README, tactile)
@@ -52,19 +52,20 @@ RECOVERY_SQUEEZE = ["--perturb_scale=1.0", "--perturb_dims=[3]"]
 RECOVERY_HAND_SQUEEZE = ["--perturb_scale=2.0", "--perturb_dims=[2,3]"]
 
 TIERS = {
-    "smoke": Tier(
-        episodes=3,
-        steps=4,
-        batch_size=4,
-        widths=(32, 64),
-        lr=1e-3,
-        warmup=1,
-        eval_episodes=2,
-        episode_length=30,
-        num_workers=0,
-        latency_ticks=16,
-    ),
+    "smoke": smoke_tier(30),
     "cpu": Tier(episodes=300, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
+    # The same recipe three times longer (14 epochs instead of 4.7), learning curve at 4k / 8k (~1.5 h a TDP run).
+    "cpu_long": Tier(
+        episodes=300,
+        steps=12000,
+        batch_size=64,
+        widths=(64, 128, 256),
+        lr=3e-4,
+        warmup=200,
+        eval_episodes=100,
+        save_every=4000,
+        curve_steps=(4000, 8000),
+    ),
 }
 RUNS = {
     "tdp": Run("tdp", TDP_BEST),
@@ -120,13 +121,6 @@ COMPARISONS = [
 ]
 
 
-def train_common(run: Run, tier: Tier) -> list[str]:
-    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
-    if run.policy_type == "diffusion":  # DP at the horizon TDP streams over (LeRobot's default is 64 / 32)
-        args += ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-    return args
-
-
 def conditions(tier: Tier) -> dict[str, list[str]]:
     return {"clean": ["--env.type=tactile_grasp"], "disturbed": ["--env.type=tactile_grasp", "--env.disturbance=true"]}
 
@@ -172,7 +166,7 @@ SPEC = BenchmarkSpec(
     comparisons=COMPARISONS,
     derived_datasets={"touch_as_env_state": touch_as_env_state},
     extra_collections={"recovery_squeeze": RECOVERY_SQUEEZE, "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE},
-    train_common=train_common,
+    train_common=matched_train_args,
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -67,6 +67,23 @@ class Tier:
     extra: dict = field(default_factory=dict)  # task-specific knobs (e.g. kick window)
 
 
+def smoke_tier(episode_length: int, **extra) -> Tier:
+    """The tier the test suite runs (about a minute): 3 demos, 4 steps at tiny widths, 2 evaluation episodes."""
+    return Tier(
+        episodes=3,
+        steps=4,
+        batch_size=4,
+        widths=(32, 64),
+        lr=1e-3,
+        warmup=1,
+        eval_episodes=2,
+        episode_length=episode_length,
+        num_workers=0,
+        latency_ticks=16,
+        extra=extra,
+    )
+
+
 @dataclass
 class Run:
     """One ``lerobot-train`` run: the policy type, its own flags, and which dataset it trains on."""
@@ -106,6 +123,18 @@ class BenchmarkSpec:
     episode_metrics: Callable[[Path, int, int], dict[str, list]] | None = None
     train_common: Callable[[Run, Tier], list[str]] | None = None  # per-policy-type flags (e.g. DP's horizon)
     description: str = ""
+
+
+# Min-max on the environment state for both policies (LeRobot's DP preset uses it for Push-T's keypoints too).
+NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
+DP_HORIZON = ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
+
+
+def matched_train_args(run: Run, tier: Tier) -> list[str]:
+    """What every spec gives both policies: the same normalisation, and LeRobot's DP at the horizon TDP streams
+    over (16 predicted, 8 executed, 2 observations; LeRobot's default is 64 / 32)."""
+    args = [f"--policy.normalization_mapping={NORMALIZATION}"]
+    return args + DP_HORIZON if run.policy_type == "diffusion" else args
 
 
 def train_args(spec: BenchmarkSpec, run: Run, tier: Tier, data: Path, out: Path) -> list[str]:

@@ -28,6 +28,28 @@ from .conftest import write_pusht_like_dataset
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def run_benchmark_smoke(script: str, work: Path, results_path: Path, *args: str) -> dict:
+    """``examples/<script> --tier=smoke`` in a subprocess; its results file, checked against the schema."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / script),
+            "--tier=smoke",
+            f"--work_dir={work}",
+            f"--results={results_path}",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    results = json.loads(results_path.read_text())
+    validate_results(results)
+    return results
+
+
 def _eval_info(successes, max_rewards):
     return {
         "overall": {"pc_success": 100.0 * np.mean(successes), "avg_max_reward": float(np.mean(max_rewards))},
@@ -258,23 +280,9 @@ SMOKE_POLICIES = ["tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusio
 @pytest.mark.e2e
 def test_benchmark_script_smoke_run(tmp_path):
     results_path = tmp_path / "pusht_smoke.json"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "benchmark_pusht.py"),
-            "--tier=smoke",
-            f"--work_dir={tmp_path / 'work'}",
-            f"--results={results_path}",
-            f"--policies={','.join(SMOKE_POLICIES)}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=ROOT,
+    results = run_benchmark_smoke(
+        "benchmark_pusht.py", tmp_path / "work", results_path, f"--policies={','.join(SMOKE_POLICIES)}"
     )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    results = json.loads(results_path.read_text())
-    validate_results(results)
     assert list(results["policies"]) == SMOKE_POLICIES
     assert results["policies"]["diffusion_n4"]["eval_overrides"][-1] == "--policy.n_action_steps=4"
     assert len(results["policies"]["tdp"]["clean"]["episodes"]["success"]) == 2
@@ -328,22 +336,7 @@ def test_benchmark_script_smoke_run(tmp_path):
 def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     results_path = tmp_path / "tactile_smoke.json"
     work = tmp_path / "work"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "benchmark_tactile.py"),
-            "--tier=smoke",
-            f"--work_dir={work}",
-            f"--results={results_path}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    results = json.loads(results_path.read_text())
-    validate_results(results)
+    results = run_benchmark_smoke("benchmark_tactile.py", work, results_path)
     assert list(results["policies"]) == ["tdp", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"]
     for name, entry in results["policies"].items():
         for condition in ("clean", "disturbed"):

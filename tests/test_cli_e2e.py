@@ -41,11 +41,11 @@ def run_cli(name: str, *args: str, timeout=600) -> str:
     return output
 
 
-def train(dataset_root, output_dir, steps, *extra):
+def train(dataset_root, output_dir, steps, *extra, repo_id="local/tiny_pusht"):
     return run_cli(
         "lerobot-train",
         *TINY_POLICY,
-        "--dataset.repo_id=local/tiny_pusht",
+        f"--dataset.repo_id={repo_id}",
         f"--dataset.root={dataset_root}",
         f"--output_dir={output_dir}",
         f"--steps={steps}",

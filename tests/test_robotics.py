@@ -109,22 +109,12 @@ def test_fetch_task_records_finalised_demonstrations(tmp_path):
 @pytest.mark.e2e
 def test_tdp_trains_on_a_shadow_hand_recording_and_evaluates_on_the_env_type(tmp_path):
     from lerobot_tdp.collect import collect, parse_args
-    from tests.test_cli_e2e import TINY_POLICY, run_cli
+    from tests.test_cli_e2e import run_cli, train
 
     task = ["--task=shadow_hand_touch", "--num_episodes=2", "--max_episode_steps=12", "--keep_failed=true"]
     data = collect(parse_args([*task, f"--root={tmp_path / 'data'}", "--num_workers=1"]))
     out = tmp_path / "train"
-    run_cli(
-        "lerobot-train",
-        *TINY_POLICY,
-        "--dataset.repo_id=local/shadow_hand",
-        f"--dataset.root={data}",
-        f"--output_dir={out}",
-        "--steps=2",
-        "--batch_size=4",
-        "--num_workers=0",
-        "--save_freq=2",
-    )
+    train(data, out, 2, repo_id="local/shadow_hand")
     checkpoint = out / "checkpoints" / "last" / "pretrained_model"
     assert json.loads((checkpoint / "config.json").read_text())["input_features"]["observation.tactile"]["shape"] == [
         92
@@ -147,29 +137,10 @@ def test_tdp_trains_on_a_shadow_hand_recording_and_evaluates_on_the_env_type(tmp
 def test_fetch_benchmark_smoke_run(tmp_path):
     """examples/benchmark_fetch.py end to end: collect, lerobot-train (tdp, diffusion), lerobot-eval on
     --env.type=fetch_pick_place clean and disturbed, results in the Push-T schema."""
-    import subprocess
-    import sys
-
-    from lerobot_tdp.benchmarks import validate_results
-    from tests.test_benchmarks import ROOT
+    from tests.test_benchmarks import run_benchmark_smoke
 
     results_path = tmp_path / "fetch_smoke.json"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "benchmark_fetch.py"),
-            "--tier=smoke",
-            f"--work_dir={tmp_path / 'work'}",
-            f"--results={results_path}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    results = json.loads(results_path.read_text())
-    validate_results(results)
+    results = run_benchmark_smoke("benchmark_fetch.py", tmp_path / "work", results_path)
     assert list(results["policies"]) == ["tdp", "diffusion", "diffusion_n4"]
     for entry in results["policies"].values():
         assert len(entry["disturbed"]["episodes"]["success"]) == 2

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, record_expert_episode
+from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, Task, record_expert_episode
 
 GYM_ID = "FetchPickAndPlace-v4"
 FPS = 25  # 20 substeps of 2 ms
@@ -156,19 +156,13 @@ class FetchPickPlaceEnv(gym.Env):
         return event
 
 
-class FetchPickPlaceTask:
+class FetchPickPlaceTask(Task):
     """``lerobot-tdp-collect --task=fetch_pick_place``: the scripted expert on this env."""
 
     name = "fetch_pick_place"
     fps = FPS
     description = TASK_DESCRIPTION
     obs_types = ("state",)
-
-    def check_obs_type(self, obs_type: str) -> None:
-        if obs_type not in self.obs_types:
-            raise ValueError(
-                f"--obs_type={obs_type!r} is not available for fetch_pick_place; choose one of {self.obs_types}."
-            )
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)

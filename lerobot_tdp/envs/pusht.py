@@ -11,7 +11,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, record_expert_episode
+from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, Task, record_expert_episode
 
 TASK_DESCRIPTION = "Push the T-shaped block onto the T-shaped target."
 GYM_ID = "gym_pusht/PushT-v0"
@@ -35,15 +35,11 @@ def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
     return frame
 
 
-class PushTTask:
+class PushTTask(Task):
     name = "pusht"
     fps = 10
     description = TASK_DESCRIPTION
     obs_types = tuple(GYM_OBS_TYPES)
-
-    def check_obs_type(self, obs_type: str) -> None:
-        if obs_type not in self.obs_types:
-            raise ValueError(f"--obs_type={obs_type!r} is not available for pusht; choose one of {self.obs_types}.")
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)

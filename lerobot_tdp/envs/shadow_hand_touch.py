@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .tasks import EpisodeRecord, Perturbation, record_expert_episode
+from .tasks import EpisodeRecord, Perturbation, Task, record_expert_episode
 
 DEFAULT_TASK = "HandManipulateBlock_ContinuousTouchSensors-v1"
 FPS = 25
@@ -104,19 +104,13 @@ class ExploratoryMotion:
         return np.clip(self.action, -1.0, 1.0).astype(np.float32)
 
 
-class ShadowHandTouchTask:
+class ShadowHandTouchTask(Task):
     """``lerobot-tdp-collect --task=shadow_hand_touch``: exploratory motions (see the module docstring)."""
 
     name = "shadow_hand_touch"
     fps = FPS
     description = TASK_DESCRIPTION
     obs_types = ("state",)
-
-    def check_obs_type(self, obs_type: str) -> None:
-        if obs_type not in self.obs_types:
-            raise ValueError(
-                f"--obs_type={obs_type!r} is not available for shadow_hand_touch; choose one of {self.obs_types}."
-            )
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)

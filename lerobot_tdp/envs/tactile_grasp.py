@@ -41,6 +41,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..dataset_tools import tactile_feature
+from .tasks import PerturbationBursts, Task, record_expert_episode
 
 try:  # the [tactile] extra; the constants and helpers below (what TactileGraspEnvConfig reads) work without it
     import mujoco
@@ -461,7 +462,7 @@ def observation_to_frame(obs: dict) -> dict[str, np.ndarray]:
     return frame
 
 
-class TactileGraspTask:
+class TactileGraspTask(Task):
     name = "tactile_grasp"
     fps = FPS
     description = TASK_DESCRIPTION
@@ -469,12 +470,6 @@ class TactileGraspTask:
 
     def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
         self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode
-
-    def check_obs_type(self, obs_type: str) -> None:
-        if obs_type not in self.obs_types:
-            raise ValueError(
-                f"--obs_type={obs_type!r} is not available for tactile_grasp; choose one of {self.obs_types}."
-            )
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)
@@ -510,7 +505,6 @@ class TactileGraspTask:
     def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation=None):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
-        from .tasks import PerturbationBursts, record_expert_episode
 
         env = self.make_env(obs_type)
         expert = TactileGraspExpert()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
@@ -73,19 +72,28 @@ class PerturbationBursts:
         return executed
 
 
-class Task(Protocol):
+class Task:
+    """A demonstration task: its env's dataset schema per observation variant, and one expert episode per seed.
+    Subclasses set the class attributes and implement ``features`` and ``run_expert_episode``."""
+
     name: str
     fps: int
     description: str
     obs_types: tuple[str, ...]
 
-    def features(self, obs_type: str) -> dict: ...
+    def check_obs_type(self, obs_type: str) -> None:
+        if obs_type not in self.obs_types:
+            raise ValueError(
+                f"--obs_type={obs_type!r} is not available for {self.name}; choose one of {self.obs_types}."
+            )
+
+    def features(self, obs_type: str) -> dict:
+        raise NotImplementedError
 
     def run_expert_episode(
         self, obs_type: str, seed: int, max_steps: int, perturbation: Perturbation | None = None
-    ) -> EpisodeRecord: ...
-
-    def check_obs_type(self, obs_type: str) -> None: ...
+    ) -> EpisodeRecord:
+        raise NotImplementedError
 
 
 def record_expert_episode(
