@@ -199,23 +199,24 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
 
 
 def checkpoint_minutes(train_log: str) -> dict[int, float]:
-    """Wall minutes from a lerobot-train log's first line to each "Checkpoint policy after step N" (the log's own
-    timestamps; a resumed run's pause is not counted)."""
-    stamps = re.findall(r"INFO (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) .*?step:(\d+)", train_log)
-    saved = [int(s) for s in re.findall(r"Checkpoint policy after step (\d+)", train_log)]
-    if not stamps:
-        return {}
+    """Wall minutes of training up to each "Checkpoint policy after step N" of a lerobot-train log, from the log's
+    own timestamps: the time between consecutive progress lines and checkpoints counts, the pause before a resumed
+    run (its own "Start offline training" line, appended to the same log) does not. Lines may follow a progress
+    bar on the same line."""
     from datetime import datetime
 
-    times = [(int(step), datetime.fromisoformat(t)) for t, step in stamps]
+    events = re.findall(
+        r"INFO (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) \S+ (Start offline training|Checkpoint policy after step (\d+)|step:)",
+        train_log,
+    )
     minutes, elapsed, previous = {}, 0.0, None
-    for step, t in times:
-        if previous is not None and step > previous[0]:
-            elapsed += (t - previous[1]).total_seconds() / 60
-        previous = (step, t)
-        for s in saved:
-            if s == step:
-                minutes[s] = elapsed
+    for stamp, what, saved in events:
+        t = datetime.fromisoformat(stamp)
+        if previous is not None and not what.startswith("Start"):
+            elapsed += (t - previous).total_seconds() / 60
+        previous = t
+        if saved:
+            minutes[int(saved)] = elapsed
     return minutes
 
 

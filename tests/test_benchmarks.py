@@ -267,11 +267,22 @@ def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
         "INFO 2026-12-14 10:00:00 ot_train.py:641 step:100 smpl:1K\n"
         "INFO 2026-12-14 10:10:00 ot_train.py:641 step:3000 smpl:9K\n"
         "INFO 2026-12-14 10:10:01 ot_train.py:650 Checkpoint policy after step 3000\n"
-        "INFO 2026-12-14 12:00:00 ot_train.py:641 step:3000 smpl:9K\n"  # resumed two hours later
+        "INFO 2026-12-14 11:59:00 ot_train.py:597 Start offline training on a fixed dataset\n"  # resumed later
+        "INFO 2026-12-14 12:00:00 ot_train.py:641 step:3000 smpl:9K\n"
         "INFO 2026-12-14 12:05:00 ot_train.py:641 step:6000 smpl:18K\n"
         "INFO 2026-12-14 12:05:01 ot_train.py:650 Checkpoint policy after step 6000\n"
     )
-    assert checkpoint_minutes(log) == {3000: 10.0, 6000: 15.0}
+    assert checkpoint_minutes(log) == pytest.approx({3000: 10.0 + 1 / 60, 6000: 16.0 + 2 / 60})
+    # LeRobot rounds the progress step ("step:4K"); a checkpoint line can follow a progress bar on its line
+    rounded = (
+        "INFO 2026-12-15 09:28:32 ot_train.py:641 step:300 smpl:19K\n"
+        "INFO 2026-12-15 09:58:32 ot_train.py:641 step:4K smpl:250K\n"
+        "Training:  33%|###  | 3999/12000 [32:02<1:05:22]INFO 2026-12-15 09:59:32 ot_train.py:687 Checkpoint policy "
+        "after step 4000\n"
+        "INFO 2026-12-15 10:29:32 ot_train.py:641 step:8K smpl:500K\n"
+        "INFO 2026-12-15 10:29:32 ot_train.py:687 Checkpoint policy after step 8000\n"
+    )
+    assert checkpoint_minutes(rounded) == pytest.approx({4000: 31.0, 8000: 61.0})
 
 
 SMOKE_POLICIES = ["tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusion_ddpm100", "diffusion_n4"]
