@@ -1,5 +1,6 @@
 """A core install (no simulator extras) trains and runs a policy, and entry points that need a simulator name
-the extra to install. Simulated by making gym-pusht, pymunk, shapely, mujoco and pygame unimportable."""
+the extra to install. Simulated by making gym-pusht, pymunk, shapely, mujoco, pygame and gymnasium-robotics
+unimportable."""
 
 import os
 import subprocess
@@ -59,7 +60,7 @@ for i in range(10):  # acting on recorded observations, one tick each
     obs = {{k: frame[k].unsqueeze(0) for k in ("observation.state", "observation.environment_state")}}
     action = post(policy.select_action(pre(obs)))
     assert action.shape == (1, 2) and torch.isfinite(action).all()
-blocked = [m for m in ("gym_pusht", "pymunk", "shapely", "mujoco", "pygame") if m in sys.modules]
+blocked = [m for m in ("gym_pusht", "pymunk", "shapely", "mujoco", "pygame", "gymnasium_robotics") if m in sys.modules]
 assert not blocked, blocked
 print("ok")
 """
@@ -68,7 +69,9 @@ print("ok")
     assert not (tmp_path / "imports.log").exists(), (tmp_path / "imports.log").read_text()  # nothing even tried
 
 
-@pytest.mark.parametrize("task, extra", [("tactile_grasp", "tactile"), ("pusht", "pusht")])
+@pytest.mark.parametrize(
+    "task, extra", [("tactile_grasp", "tactile"), ("pusht", "pusht"), ("fetch_pick_place", "robotics")]
+)
 def test_collect_names_the_extra_a_task_needs(task, extra, tmp_path):
     proc = subprocess.run(
         [str(BIN / "lerobot-tdp-collect"), f"--task={task}", f"--root={tmp_path / 'd'}", "--num_episodes=1"],

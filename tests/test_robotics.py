@@ -1,20 +1,13 @@
-"""gymnasium-robotics tasks: the mujoco compatibility fix, Fetch pick-and-place (env type, disturbance, expert) and
-the Shadow-hand touch env type, through the real CLIs."""
+"""gymnasium-robotics tasks (the robotics extra, part of the test install): the mujoco compatibility fix, Fetch
+pick-and-place (env type, disturbance, expert) and the Shadow-hand touch env type, through the real CLIs."""
 
 import json
 
 import numpy as np
 import pytest
 
-pytest.importorskip("gymnasium_robotics", reason="the robotics extra is part of the test install")
-
-from lerobot_tdp.envs.fetch_pick_place import (  # noqa: E402
-    CARRIED_LIFT,
-    DISPLACEMENT_RANGE,
-    FetchPickPlaceEnv,
-    FetchPickPlaceTask,
-)
-from lerobot_tdp.experts.fetch_pick_place_expert import FetchPickPlaceExpert  # noqa: E402
+from lerobot_tdp.envs.fetch_pick_place import CARRIED_LIFT, DISPLACEMENT_RANGE, FetchPickPlaceEnv, FetchPickPlaceTask
+from lerobot_tdp.experts.fetch_pick_place_expert import FetchPickPlaceExpert
 
 
 def run_expert(seed, disturbance=False, max_steps=100):

@@ -7,7 +7,7 @@ import importlib.util
 import os
 import sys
 
-BLOCKED = ("gym_pusht", "pymunk", "shapely", "mujoco", "pygame")
+BLOCKED = ("gym_pusht", "pymunk", "shapely", "mujoco", "pygame", "gymnasium_robotics")
 
 
 def _blocked(fullname: str) -> bool:
