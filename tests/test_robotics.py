@@ -138,3 +138,23 @@ def test_fetch_benchmark_smoke_run(tmp_path):
     for entry in results["policies"].values():
         assert len(entry["disturbed"]["episodes"]["success"]) == 2
     assert "| tdp − diffusion | disturbed |" in results_path.with_suffix(".md").read_text()
+
+
+def test_a_gymnasium_robotics_env_first_leaves_headless_rendering_working():
+    """gymnasium-robotics imports mujoco; without MUJOCO_GL set first, no EGL renderer could be made afterwards in
+    that process (the tactile cameras failed with 'gladLoadGL error')."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from lerobot_tdp.envs.fetch_pick_place import FetchPickPlaceEnv\n"
+        "FetchPickPlaceEnv(render_mode=None).reset(seed=0)\n"
+        "from lerobot_tdp.envs.tactile_grasp import TactileGraspEnv\n"
+        "obs, _ = TactileGraspEnv(obs_type='pixels_agent_pos').reset(seed=0)\n"
+        "assert obs['pixels']['top'].std() > 0\n"
+        "print('rendered')"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0 and "rendered" in proc.stdout, proc.stderr[-3000:]

@@ -31,10 +31,7 @@ grasp height by ~14 mm and pressed the fingers onto the table (6 of 8 validation
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
 
 import gymnasium as gym
 import numpy as np
