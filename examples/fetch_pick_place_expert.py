@@ -14,23 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_tdp.envs.fetch_pick_place import MAX_EPISODE_STEPS, FetchPickPlaceEnv
-from lerobot_tdp.experts.fetch_pick_place_expert import FetchPickPlaceExpert
+from lerobot_tdp.envs.fetch_pick_place import MAX_EPISODE_STEPS, FetchPickPlaceEnv, run_expert
 
 
 def expert_outcomes(seeds, disturbance: bool) -> dict:
     env = FetchPickPlaceEnv(render_mode=None, disturbance=disturbance)
-    expert = FetchPickPlaceExpert()
     success, lengths, displaced = [], [], []
     for seed in seeds:
-        expert.reset(seed)
-        env.reset(seed=seed)
-        ok, t = False, 0
-        while t < MAX_EPISODE_STEPS and not ok:
-            ok = env.step(expert.act(env))[2]
-            t += 1
+        ok, ticks, _ = run_expert(seed, env=env)
         success.append(ok)
-        lengths.append(t)
+        lengths.append(ticks)
         displaced.append(bool(env.displacements))
     lengths_ok = np.array(lengths)[np.array(success)]
     return {

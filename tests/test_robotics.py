@@ -6,20 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from lerobot_tdp.envs.fetch_pick_place import CARRIED_LIFT, DISPLACEMENT_RANGE, FetchPickPlaceEnv, FetchPickPlaceTask
-from lerobot_tdp.experts.fetch_pick_place_expert import FetchPickPlaceExpert
-
-
-def run_expert(seed, disturbance=False, max_steps=100):
-    env = FetchPickPlaceEnv(render_mode=None, disturbance=disturbance)
-    expert = FetchPickPlaceExpert()
-    expert.reset(seed)
-    env.reset(seed=seed)
-    for t in range(max_steps):
-        _, _, terminated, _, info = env.step(expert.act(env))
-        if terminated:
-            return True, t + 1, env
-    return False, max_steps, env
+from lerobot_tdp.envs.fetch_pick_place import (
+    CARRIED_LIFT,
+    DISPLACEMENT_RANGE,
+    FetchPickPlaceEnv,
+    FetchPickPlaceTask,
+    run_expert,
+)
 
 
 def test_the_compat_fix_makes_joint_utilities_see_joint_types_on_this_mujoco():

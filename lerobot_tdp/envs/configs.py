@@ -1,6 +1,6 @@
 """LeRobot env types provided by this package (registered when ``lerobot_tdp`` is imported, which LeRobot's
-CLIs do through the plugin loader): ``--env.type=pusht_disturbed``, ``--env.type=tactile_grasp`` and
-``--env.type=fetch_pick_place`` and ``--env.type=shadow_hand_touch``."""
+CLIs do through the plugin loader): ``--env.type=pusht_disturbed``, ``tactile_grasp``, ``fetch_pick_place`` and
+``shadow_hand_touch``."""
 
 from __future__ import annotations
 
@@ -158,11 +158,14 @@ class TactileGraspEnvConfig(EnvConfig):
         return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}
 
 
-def make_fetch_pick_place(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
-    """One FetchPickPlaceEnv behind gymnasium's TimeLimit; module-level for AsyncVectorEnv's workers."""
-    from .fetch_pick_place import FetchPickPlaceEnv
+def make_time_limited(env_class: str, gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
+    """One ``env_class`` ("module:Class" in lerobot_tdp.envs) behind gymnasium's TimeLimit (lerobot-eval reads
+    ``_max_episode_steps``). Module-level and named by string, so AsyncVectorEnv's workers can build it."""
+    import importlib
 
-    return gym.wrappers.TimeLimit(FetchPickPlaceEnv(**gym_kwargs), max_episode_steps=max_episode_steps)
+    module, cls = env_class.split(":")
+    env = getattr(importlib.import_module(f"{__package__}.{module}"), cls)(**gym_kwargs)
+    return gym.wrappers.TimeLimit(env, max_episode_steps=max_episode_steps)
 
 
 @EnvConfig.register_subclass("fetch_pick_place")
@@ -204,15 +207,10 @@ class FetchPickPlaceEnvConfig(EnvConfig):
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
-        factory = functools.partial(make_fetch_pick_place, self.gym_kwargs, self.episode_length)
+        factory = functools.partial(
+            make_time_limited, "fetch_pick_place:FetchPickPlaceEnv", self.gym_kwargs, self.episode_length
+        )
         return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}
-
-
-def make_shadow_hand_touch(gym_kwargs: dict, max_episode_steps: int) -> gym.Env:
-    """One ShadowHandTouchEnv behind gymnasium's TimeLimit; module-level for AsyncVectorEnv's workers."""
-    from .shadow_hand_touch import ShadowHandTouchEnv
-
-    return gym.wrappers.TimeLimit(ShadowHandTouchEnv(**gym_kwargs), max_episode_steps=max_episode_steps)
 
 
 @EnvConfig.register_subclass("shadow_hand_touch")
@@ -255,5 +253,7 @@ class ShadowHandTouchEnvConfig(EnvConfig):
         return {"task": self.task, "render_mode": self.render_mode, "visualization_size": self.visualization_size}
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
-        factory = functools.partial(make_shadow_hand_touch, self.gym_kwargs, self.episode_length)
+        factory = functools.partial(
+            make_time_limited, "shadow_hand_touch:ShadowHandTouchEnv", self.gym_kwargs, self.episode_length
+        )
         return {self.type: {0: make_vector_env(factory, n_envs, use_async_envs)}}

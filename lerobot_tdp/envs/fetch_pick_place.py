@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .robotics_compat import make_robotics_env
 from .tasks import EpisodeRecord, Perturbation, PerturbationBursts, Task, record_expert_episode
 
 GYM_ID = "FetchPickAndPlace-v4"
@@ -38,19 +39,6 @@ ACTION_NAMES = ["dx", "dy", "dz", "fingers"]
 CARRIED_LIFT = 0.02  # m above the table at which the block counts as carried
 DISPLACEMENT_RANGE = (0.06, 0.10)  # m, the block's displacement when knocked out of the fingers
 DISPLACEMENT_DELAY = (0, 3)  # ticks after the block first counts as carried
-
-
-def make_fetch_env(render_mode: str | None = "rgb_array", visualization_size: int = 256) -> gym.Env:
-    """gymnasium-robotics' FetchPickAndPlace-v4 (without its 50-tick limit), on any mujoco this package supports."""
-    from ..extras import require
-    from .robotics_compat import patch_gymnasium_robotics
-
-    gymnasium_robotics = require("gymnasium_robotics", "The fetch_pick_place task")
-    patch_gymnasium_robotics()
-    gym.register_envs(gymnasium_robotics)
-    kwargs = {"width": visualization_size, "height": visualization_size} if render_mode else {}
-    # The bare env: this package's own step limit (lerobot-eval's episode_length) replaces the registered 50 ticks.
-    return gym.make(GYM_ID, render_mode=render_mode, disable_env_checker=True, **kwargs).unwrapped
 
 
 def split_fetch_observation(obs: dict) -> dict[str, np.ndarray]:
@@ -75,7 +63,8 @@ class FetchPickPlaceEnv(gym.Env):
             raise ValueError(f"render_mode={render_mode!r}; only 'rgb_array' (or None) is supported.")
         self.render_mode, self.disturbance = render_mode, disturbance
         self.task = self.task_description = TASK_DESCRIPTION
-        self.fetch = make_fetch_env(render_mode, visualization_size)  # its model, data and goal: for experts, tests
+        # gymnasium-robotics' env (its model, data and goal: for the expert, the disturbance and tests)
+        self.fetch = make_robotics_env(GYM_ID, render_mode, visualization_size, "The fetch_pick_place env")
         self.fetch_observation: dict = {}  # the last observation in gymnasium-robotics' own keys
         self.observation_space = spaces.Dict(
             {
@@ -154,6 +143,23 @@ class FetchPickPlaceEnv(gym.Env):
         event = {"step": self._t, "displacement": [float(xy[0] - qpos[0]), float(xy[1] - qpos[1])]}
         self.displacements.append(event)
         return event
+
+
+def run_expert(
+    seed: int, disturbance: bool = False, max_steps: int = MAX_EPISODE_STEPS, env: FetchPickPlaceEnv | None = None
+) -> tuple[bool, int, FetchPickPlaceEnv]:
+    """The scripted expert from ``reset(seed=seed)`` until success or ``max_steps``: (success, ticks, the env, whose
+    ``displacements`` say whether it was disturbed). Pass ``env`` to reuse one across seeds."""
+    from ..experts.fetch_pick_place_expert import FetchPickPlaceExpert
+
+    env = env or FetchPickPlaceEnv(render_mode=None, disturbance=disturbance)
+    expert = FetchPickPlaceExpert()
+    expert.reset(seed)
+    env.reset(seed=seed)
+    for t in range(max_steps):
+        if env.step(expert.act(env))[2]:
+            return True, t + 1, env
+    return False, max_steps, env
 
 
 class FetchPickPlaceTask(Task):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import types
 
+import gymnasium as gym
 import numpy as np
 
 _PATCHED_ENUMS = ("mjtJoint", "mjtEq")
@@ -52,3 +53,16 @@ def patch_gymnasium_robotics() -> bool:
         return False
     mujoco_utils.mujoco = _MujocoWithIntEnums(mujoco)
     return True
+
+
+def make_robotics_env(gym_id: str, render_mode: str | None, visualization_size: int, purpose: str) -> gym.Env:
+    """The bare gymnasium-robotics env ``gym_id`` (its model, data and goal; none of its wrappers, so this
+    package's own step limit replaces the registered one) on any mujoco this package supports. ``purpose`` names
+    what needs it in the error that asks for the ``robotics`` extra."""
+    from ..extras import require
+
+    gymnasium_robotics = require("gymnasium_robotics", purpose)
+    patch_gymnasium_robotics()
+    gym.register_envs(gymnasium_robotics)
+    kwargs = {"width": visualization_size, "height": visualization_size} if render_mode else {}
+    return gym.make(gym_id, render_mode=render_mode, disable_env_checker=True, **kwargs).unwrapped

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .robotics_compat import make_robotics_env
 from .tasks import EpisodeRecord, Perturbation, Task, record_expert_episode
 
 DEFAULT_TASK = "HandManipulateBlock_ContinuousTouchSensors-v1"
@@ -51,15 +52,8 @@ class ShadowHandTouchEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
 
     def __init__(self, task: str = DEFAULT_TASK, render_mode: str | None = "rgb_array", visualization_size: int = 256):
-        from ..extras import require
-        from .robotics_compat import patch_gymnasium_robotics
-
         check_task(task)
-        gymnasium_robotics = require("gymnasium_robotics", "The shadow_hand_touch env")
-        patch_gymnasium_robotics()
-        gym.register_envs(gymnasium_robotics)
-        kwargs = {"width": visualization_size, "height": visualization_size} if render_mode else {}
-        self.hand = gym.make(task, render_mode=render_mode, disable_env_checker=True, **kwargs).unwrapped
+        self.hand = make_robotics_env(task, render_mode, visualization_size, "The shadow_hand_touch env")
         self.render_mode = render_mode
         self.task = self.task_description = TASK_DESCRIPTION
         self.observation_space = spaces.Dict(

@@ -121,52 +121,32 @@ def record_expert_episode(
     )
 
 
-def _pusht() -> Task:
-    from ..extras import require
+@dataclass(frozen=True)
+class TaskEntry:
+    """Where a task lives and the optional simulators it needs (each named by its extra when missing)."""
 
-    for module in ("gym_pusht", "pymunk", "shapely"):
-        require(module, "The pusht task (env and expert)")
-    from .pusht import PushTTask
-
-    return PushTTask()
-
-
-def _tactile_grasp() -> Task:
-    from ..extras import require
-
-    require("mujoco", "The tactile_grasp task")
-    from .tactile_grasp import TactileGraspTask
-
-    return TactileGraspTask()
-
-
-def _fetch_pick_place() -> Task:
-    from ..extras import require
-
-    require("gymnasium_robotics", "The fetch_pick_place task")
-    from .fetch_pick_place import FetchPickPlaceTask
-
-    return FetchPickPlaceTask()
-
-
-def _shadow_hand_touch() -> Task:
-    from ..extras import require
-
-    require("gymnasium_robotics", "The shadow_hand_touch task")
-    from .shadow_hand_touch import ShadowHandTouchTask
-
-    return ShadowHandTouchTask()
+    module: str  # in lerobot_tdp.envs
+    cls: str
+    requires: tuple[str, ...]
 
 
 TASKS = {
-    "pusht": _pusht,
-    "tactile_grasp": _tactile_grasp,
-    "fetch_pick_place": _fetch_pick_place,
-    "shadow_hand_touch": _shadow_hand_touch,
+    "pusht": TaskEntry("pusht", "PushTTask", ("gym_pusht", "pymunk", "shapely")),
+    "tactile_grasp": TaskEntry("tactile_grasp", "TactileGraspTask", ("mujoco",)),
+    "fetch_pick_place": TaskEntry("fetch_pick_place", "FetchPickPlaceTask", ("gymnasium_robotics",)),
+    "shadow_hand_touch": TaskEntry("shadow_hand_touch", "ShadowHandTouchTask", ("gymnasium_robotics",)),
 }
 
 
 def get_task(name: str) -> Task:
+    """The task ``name``, after checking that its simulators are installed (an ImportError names the extra)."""
+    import importlib
+
+    from ..extras import require
+
     if name not in TASKS:
         raise ValueError(f"Unknown task {name!r}; choose one of {sorted(TASKS)}.")
-    return TASKS[name]()
+    entry = TASKS[name]
+    for module in entry.requires:
+        require(module, f"The {name} task (env and expert)")
+    return getattr(importlib.import_module(f"{__package__}.{entry.module}"), entry.cls)()
