@@ -40,6 +40,13 @@ from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
 SIGNED_LOG = ['--policy.signed_log_features={"observation.state": [7]}', "--policy.signed_log_scale=0.1"]
 TDP_BEST = [*SIGNED_LOG, "--policy.tactile_encoder=conv"]  # chosen on validation seeds (README, tactile)
 BLIND = ['--policy.drop_input_features=["observation.tactile"]']
+# Against copycat (README, tactile step 9: the hand rises on over a slipping box, following its own motion): one
+# observation step instead of two (no position history) and training noise that hides the hand's velocity.
+NO_HAND_MOTION = [
+    "--policy.n_obs_steps=1",
+    "--policy.observation_noise_std=1.0",
+    '--policy.observation_noise_dims={"observation.state": [3, 4, 5]}',
+]
 # No recovery perturbations: in the absolute-force action mode they biased the learned squeeze upward (more
 # crushes, README); the rate mode's demonstrations are used as the expert drives them.
 PERTURB: list[str] = []
@@ -78,6 +85,7 @@ RUNS = {
     "tdp_conv": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=conv"]),
     "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
+    "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -89,6 +97,7 @@ VARIANTS = {
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
     "tdp_recovery": Variant("tdp_recovery", WARM_START),
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
+    "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
     "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
     "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
@@ -118,6 +127,8 @@ COMPARISONS = [
     ("tdp_recovery", "tdp", "disturbed"),
     ("tdp_recovery_hand", "tdp", "clean"),
     ("tdp_recovery_hand", "tdp", "disturbed"),
+    ("tdp_no_hand_motion", "tdp", "clean"),
+    ("tdp_no_hand_motion", "tdp", "disturbed"),
 ]
 
 

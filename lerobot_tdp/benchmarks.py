@@ -9,6 +9,7 @@ import re
 import shlex
 import subprocess
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +71,67 @@ def tick_latencies(
     return np.array(times), np.array(boundary)
 
 
+def observation_encoder_call(policy) -> tuple[object, str] | None:
+    """The (object, method name) that encodes observations when ``policy`` acts: TDP's acting encoder, which
+    runs every tick; LeRobot Diffusion Policy's global conditioning (state + cameras), which runs at chunk
+    boundaries. None for other policies."""
+    if hasattr(policy, "inference_model"):
+        return policy.inference_model.encoder, "encode_steps"
+    if hasattr(policy, "diffusion") and hasattr(policy.diffusion, "_prepare_global_conditioning"):
+        return policy.diffusion, "_prepare_global_conditioning"
+    return None
+
+
+@contextmanager
+def timing_observation_encoder(policy):
+    """Within the block, the seconds every observation-encoding call takes are appended to the yielded list
+    (empty for a policy ``observation_encoder_call`` does not know)."""
+    spent: list[float] = []
+    target = observation_encoder_call(policy)
+    if target is None:
+        yield spent
+        return
+    owner, name = target
+    original = getattr(owner, name)
+
+    def timed(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent.append(time.perf_counter() - start)
+
+    # An instance attribute shadows the method; deleting it restores the class's.
+    object.__setattr__(owner, name, timed)
+    try:
+        yield spent
+    finally:
+        object.__delattr__(owner, name)
+
+
+def tick_encoder_latencies(
+    policy, input_shapes: dict[str, tuple], ticks: int, warmup: int = 16, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds per ``select_action`` tick (as ``tick_latencies``) and, per tick, the seconds of it spent encoding
+    observations (``observation_encoder_call``; zeros where the policy's encoder is unknown or idle that tick)."""
+    per_tick: list[float] = []
+    with timing_observation_encoder(policy) as spent:
+        original_select = policy.select_action
+
+        def select_and_sum(*args, **kwargs):
+            before = len(spent)
+            out = original_select(*args, **kwargs)
+            per_tick.append(sum(spent[before:]))
+            return out
+
+        policy.select_action = select_and_sum
+        try:
+            seconds, _ = tick_latencies(policy, input_shapes, ticks, warmup, seed)
+        finally:
+            del policy.select_action
+    return seconds, np.array(per_tick[warmup:])
+
+
 def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
     ms = np.asarray(seconds) * 1e3
     return {
@@ -82,8 +144,9 @@ def summarise_ms(seconds: np.ndarray) -> dict[str, float]:
 
 def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], ticks: int) -> dict[str, float]:
     """Mean / p99 / max ms per ``select_action`` tick of a saved policy (1 thread, CPU, random normalised inputs of
-    the shapes its config lists), with the same ``--policy.*`` overrides lerobot-eval got, plus every tick's ms
-    under ``ticks_ms`` (for histograms)."""
+    the shapes its config lists), with the same ``--policy.*`` overrides lerobot-eval got; the mean / p99 ms per
+    tick spent encoding observations (``encoder_*``) and in the rest of the tick (``rest_*``: the field or the
+    denoiser, queues); every tick's ms under ``ticks_ms`` (for histograms)."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class
 
@@ -93,9 +156,11 @@ def checkpoint_tick_latency(checkpoint: Path, overrides: list[str], ticks: int) 
     config.device = "cpu"
     policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
     input_shapes = {key: tuple(ft.shape) for key, ft in config.input_features.items()}
-    seconds, _ = tick_latencies(policy, input_shapes, ticks)
+    seconds, encoder = tick_encoder_latencies(policy, input_shapes, ticks)
     summary = {k: v for k, v in summarise_ms(seconds).items() if k in LATENCY_KEYS}
-    return {**summary, "ticks_ms": [round(float(s) * 1e3, 4) for s in seconds]}
+    split = {f"encoder_{k}": v for k, v in summarise_ms(encoder).items() if k in ("mean", "p99")}
+    split |= {f"rest_{k}": v for k, v in summarise_ms(seconds - encoder).items() if k in ("mean", "p99")}
+    return {**summary, **split, "ticks_ms": [round(float(s) * 1e3, 4) for s in seconds]}
 
 
 # ---- metrics from CLI outputs --------------------------------------------------------------------------------
@@ -263,6 +328,18 @@ def markdown_table(results: dict) -> str:
             f" {fmt(lat['mean'], 2)} / {fmt(lat['p99'], 2)} / {fmt(lat['max'], 2)} "
             f"| {fmt(e['train_samples_per_s'], 0)} |"
         )
+    if all("encoder_mean" in e["latency_ms"] for e in entries):
+        lines += [
+            "",
+            "| policy | observation encoder ms per tick, mean / p99 | rest of the tick ms, mean / p99 |",
+            "|---|---|---|",
+        ]
+        for name, e in results["policies"].items():
+            lat = e["latency_ms"]
+            lines.append(
+                f"| {name} | {fmt(lat['encoder_mean'], 2)} / {fmt(lat['encoder_p99'], 2)} "
+                f"| {fmt(lat['rest_mean'], 2)} / {fmt(lat['rest_p99'], 2)} |"
+            )
     return "\n".join(lines)
 
 

@@ -18,12 +18,13 @@ from lerobot_tdp.benchmarks import (
     markdown_table,
     paired_difference,
     scores_from_eval,
+    tick_encoder_latencies,
     train_samples_per_s,
     validate_results,
     write_results,
 )
 
-from .conftest import write_pusht_like_dataset
+from .conftest import IMAGE_FEATURES, small_config, write_pusht_like_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,6 +128,14 @@ def test_markdown_table_shows_missing_steps_as_a_dash():
     results = _results()
     results["policies"]["tdp"]["clean"]["mean_steps_success"] = float("nan")
     assert "| tdp | 40.0 | 0.700 | – |" in markdown_table(results)
+
+
+def test_markdown_table_adds_the_encoder_split_when_every_policy_has_it():
+    results = _results()
+    assert "observation encoder" not in markdown_table(results)
+    for entry in results["policies"].values():
+        entry["latency_ms"] |= {"encoder_mean": 3.0, "encoder_p99": 4.5, "rest_mean": 1.25, "rest_p99": 2.0}
+    assert "| tdp | 3.00 / 4.50 | 1.25 / 2.00 |" in markdown_table(results)
 
 
 def _paired_results(a_success, b_success, a_reward=None, b_reward=None):
@@ -283,6 +292,39 @@ def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
         "INFO 2026-12-15 10:29:32 ot_train.py:687 Checkpoint policy after step 8000\n"
     )
     assert checkpoint_minutes(rounded) == pytest.approx({4000: 31.0, 8000: 61.0})
+
+
+def test_encoder_time_per_tick_is_split_out_every_tick_for_tdp_and_at_boundaries_for_dp():
+    import torch
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
+
+    from lerobot_tdp.modeling_tdp import TDPPolicy
+
+    shapes = {k: ft.shape for k, ft in IMAGE_FEATURES.items()}
+    tdp = TDPPolicy(small_config(IMAGE_FEATURES))
+    seconds, encoder = tick_encoder_latencies(tdp, shapes, ticks=10, warmup=2)
+    assert encoder.shape == seconds.shape == (10,)
+    assert (encoder > 0).all() and (encoder < seconds).all()  # TDP encodes each tick's observation
+    assert "select_action" not in tdp.__dict__ and "encode_steps" not in tdp.inference_model.encoder.__dict__
+
+    dp_config = DiffusionConfig(
+        input_features=dict(IMAGE_FEATURES),
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        down_dims=(32, 64),
+        pretrained_backbone_weights=None,
+        use_group_norm=True,
+        crop_shape=(56, 56),
+        horizon=16,
+        n_action_steps=8,
+        noise_scheduler_type="DDIM",
+        num_inference_steps=2,
+    )
+    torch.manual_seed(0)
+    seconds, encoder = tick_encoder_latencies(DiffusionPolicy(dp_config), shapes, ticks=16, warmup=2)
+    boundary = np.array([(t + 2) % 8 == 0 for t in range(16)])
+    assert (encoder[boundary] > 0).all() and (encoder[~boundary] == 0).all()  # DP encodes when it re-plans
 
 
 SMOKE_POLICIES = ["tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusion_ddpm100", "diffusion_n4"]
