@@ -176,12 +176,23 @@ COMPARISONS = [
 ]
 
 
+# LeRobot's DP on frames as TDP's cameras: a ResNet-18 without pretrained weights (LeRobot's default downloads
+# ImageNet weights; nothing can be downloaded here), GroupNorm, the same 84×84 crop.
+DP_IMAGE = ["--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true", "--policy.crop_shape=[84,84]"]
+
+
+def image_train_args(run: Run, tier: Tier) -> list[str]:
+    return matched_train_args(run, tier) + (DP_IMAGE if run.policy_type == "diffusion" else [])
+
+
 def make_spec(obs: str) -> BenchmarkSpec:
     collect_obs, env_obs = OBS[obs]
 
     def conditions(tier: Tier) -> dict[str, list[str]]:
         kicks = [f"--env.{k}={v}" for k, v in tier.extra.items() if k.startswith("kick_")]
         common = [f"--env.obs_type={env_obs}"]
+        if obs == "image":  # gym-pusht renders 96×96 frames; LeRobot's PushtEnv declares 384×384 unless told
+            common += ["--env.observation_height=96", "--env.observation_width=96"]
         return {"clean": ["--env.type=pusht", *common], "disturbed": ["--env.type=pusht_disturbed", *common, *kicks]}
 
     return BenchmarkSpec(
@@ -194,7 +205,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         conditions=conditions,
         tiers=TIERS if obs == "state" else IMAGE_TIERS,
         comparisons=COMPARISONS,
-        train_common=matched_train_args,
+        train_common=matched_train_args if obs == "state" else image_train_args,
         description=__doc__,
     )
 

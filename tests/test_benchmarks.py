@@ -386,6 +386,24 @@ def test_benchmark_script_smoke_run(tmp_path):
 
 
 @pytest.mark.e2e
+def test_image_pusht_benchmark_smoke_run_trains_on_frames_and_splits_the_encoder_time(tmp_path):
+    results_path = tmp_path / "pusht_image_smoke.json"
+    work = tmp_path / "work"
+    results = run_benchmark_smoke("benchmark_pusht.py", work, results_path, "--obs=image", "--policies=tdp,diffusion")
+    assert list(results["policies"]) == ["tdp", "diffusion"]
+    for run in ("tdp", "diffusion"):
+        config = json.loads(
+            (work / "train" / run / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text()
+        )
+        assert config["input_features"]["observation.image"]["shape"] == [3, 96, 96], run
+    latency = {name: entry["latency_ms"] for name, entry in results["policies"].items()}
+    # TDP encodes a frame every tick; DP's encoder runs at its re-plans only, so its mean per tick is smaller
+    assert 0 < latency["tdp"]["encoder_mean"] < latency["tdp"]["mean"]
+    assert 0 < latency["diffusion"]["encoder_mean"] < latency["diffusion"]["encoder_p99"]
+    assert "observation encoder ms per tick" in results_path.with_suffix(".md").read_text()
+
+
+@pytest.mark.e2e
 def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     results_path = tmp_path / "tactile_smoke.json"
     work = tmp_path / "work"
