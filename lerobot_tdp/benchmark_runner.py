@@ -174,6 +174,16 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
     log_path = work / "train" / f"{name}.log"
     stats_path = work / "train" / f"{name}.json"
     final = checkpoint_dir(out, tier.steps)
+    args = train_args(spec, spec.runs[name], tier, data, out)
+    # A finished run is reused only for the flags it was trained with (paths aside: a moved work dir is fine;
+    # runs recorded before the flags were stored are reused as they are).
+    recorded = json.loads(stats_path.read_text()).get("train_args") if stats_path.exists() else None
+    if recorded is not None and _budget_flags(recorded) != _budget_flags(args):
+        changed = sorted(set(_budget_flags(recorded)) ^ set(_budget_flags(args)))
+        raise ValueError(
+            f"Run '{name}' in {out} was trained with other flags than the spec gives now (differing: {changed}). "
+            "Move or delete that run directory and its .json / .log to train it again, or name the new run."
+        )
     if not final.exists():
         started = time.time()
         last = out / "checkpoints" / "last" / "pretrained_model"
@@ -182,11 +192,11 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
             mode = "a"
         else:
             shutil.rmtree(out, ignore_errors=True)
-            cmd = [str(BIN / "lerobot-train"), *train_args(spec, spec.runs[name], tier, data, out)]
+            cmd = [str(BIN / "lerobot-train"), *args]
             mode = "w"
         _, peak = run_cli(cmd, log_path, env=child_env(), mode=mode)
         previous = json.loads(stats_path.read_text()) if stats_path.exists() else {"wall_s": 0.0}
-        stats = {"wall_s": previous["wall_s"] + time.time() - started, "peak_rss_mb": peak}
+        stats = {"wall_s": previous["wall_s"] + time.time() - started, "peak_rss_mb": peak, "train_args": args}
         stats_path.write_text(json.dumps(stats))
     stats = json.loads(stats_path.read_text())
     log = log_path.read_text()
@@ -196,6 +206,10 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
         "checkpoint_wall_min": checkpoint_minutes(log),
         **stats,
     }
+
+
+def _budget_flags(args: list[str]) -> list[str]:
+    return [a for a in args if not a.startswith(("--dataset.root=", "--output_dir="))]
 
 
 def checkpoint_minutes(train_log: str) -> dict[int, float]:

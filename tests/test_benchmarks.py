@@ -214,6 +214,31 @@ def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(
         comparison_pool(spec, tuning, tmp_path / "other.json")
 
 
+def test_a_finished_run_is_reused_only_with_the_flags_it_was_trained_with(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    calls = []
+
+    def fake_run_cli(cmd, log_path, env=None, mode="w"):
+        calls.append(cmd)
+        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        benchmark_runner.checkpoint_dir(out, tier.steps).mkdir(parents=True)
+        log_path.write_text("INFO 2026-12-15 10:00:00 ot_train.py:1 step:4 smp/s:10.0\n")
+        return "", 1.0
+
+    monkeypatch.setattr(benchmark_runner, "run_cli", fake_run_cli)
+    bench = _load_example("benchmark_pusht")
+    spec = copy.deepcopy(bench.make_spec("state"))
+    tier = spec.tiers["smoke"]
+    benchmark_runner.train(spec, "tdp", tier, tmp_path / "data", tmp_path / "work")
+    benchmark_runner.train(spec, "tdp", tier, tmp_path / "data_moved", tmp_path / "work")
+    assert len(calls) == 1  # reused, also when the dataset moved
+    spec.runs["tdp"] = benchmark_runner.Run("tdp", ["--policy.sigma0=0.2"])
+    with pytest.raises(ValueError, match=r"Run 'tdp' .* other flags .*sigma0=0.2"):
+        benchmark_runner.train(spec, "tdp", tier, tmp_path / "data", tmp_path / "work")
+    assert len(calls) == 1 and benchmark_runner.checkpoint_dir(tmp_path / "work" / "train" / "tdp", 4).exists()
+
+
 def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
