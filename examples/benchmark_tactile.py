@@ -20,9 +20,11 @@ perturbations), steps, batch, seed, LR schedule and widths:
 - ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
   ``observation.environment_state``).
 
-Validation runs (not in the default set; README, tactile steps 9–10): ``tdp_recovery`` and ``tdp_recovery_hand``
-train ``tdp``'s configuration on recollections of the same seeds with recovery perturbations on the squeeze rate,
-or on the hand's height and the squeeze (extra collections, made only when chosen).
+Validation runs (not in the default set; README, tactile steps 9–12): ``tdp_recovery``, ``tdp_recovery_hand`` and
+``tdp_recovery_hand_only`` train ``tdp``'s configuration on recollections of the same seeds with recovery
+perturbations on the squeeze rate, on the hand's height and the squeeze, or on the hand's height alone (extra
+collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation step and trains with noise on
+the hand's velocity (against copycat).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -57,6 +59,9 @@ RECOVERY_SQUEEZE = ["--perturb_scale=1.0", "--perturb_dims=[3]"]
 # ... and for the hand's height with the squeeze (`tdp_recovery_hand`), twice the scale (4 mm, 0.06 a tick): the
 # hand rising on while the pads slip is the failure measured on validation seeds (README, step 9).
 RECOVERY_HAND_SQUEEZE = ["--perturb_scale=2.0", "--perturb_dims=[2,3]"]
+# ... and for the hand's height alone (`tdp_recovery_hand_only`, 4 mm): the squeeze bursts of the run above slowed
+# the learned squeeze (README, step 10), so here the squeeze is left as the expert drives it.
+RECOVERY_HAND = ["--perturb_scale=2.0", "--perturb_dims=[2]"]
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -86,6 +91,7 @@ RUNS = {
     "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
     "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
+    "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -98,6 +104,16 @@ VARIANTS = {
     "tdp_recovery": Variant("tdp_recovery", WARM_START),
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
+    "tdp_recovery_hand_only": Variant("tdp_recovery_hand_only", WARM_START),
+    # its boundary inits, chosen on validation seeds
+    "tdp_no_hand_motion_ws0.1": Variant(
+        "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]
+    ),
+    "tdp_no_hand_motion_ws0.5": Variant(
+        "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.5"]
+    ),
+    "tdp_no_hand_motion_ddim10": Variant("tdp_no_hand_motion", ["--policy.num_inference_steps=10"]),
+    "tdp_no_hand_motion_stream_only": Variant("tdp_no_hand_motion", ["--policy.inference_mode=stream_only"]),
     "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
     "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
@@ -129,6 +145,8 @@ COMPARISONS = [
     ("tdp_recovery_hand", "tdp", "disturbed"),
     ("tdp_no_hand_motion", "tdp", "clean"),
     ("tdp_no_hand_motion", "tdp", "disturbed"),
+    ("tdp_recovery_hand_only", "tdp", "clean"),
+    ("tdp_recovery_hand_only", "tdp", "disturbed"),
 ]
 
 
@@ -176,7 +194,11 @@ SPEC = BenchmarkSpec(
     tiers=TIERS,
     comparisons=COMPARISONS,
     derived_datasets={"touch_as_env_state": touch_as_env_state},
-    extra_collections={"recovery_squeeze": RECOVERY_SQUEEZE, "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE},
+    extra_collections={
+        "recovery_squeeze": RECOVERY_SQUEEZE,
+        "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE,
+        "recovery_hand": RECOVERY_HAND,
+    },
     train_common=matched_train_args,
     episode_metrics=crushed_episodes,
     description=__doc__,
