@@ -49,6 +49,14 @@ NO_HAND_MOTION = [
     "--policy.observation_noise_std=1.0",
     '--policy.observation_noise_dims={"observation.state": [3, 4, 5]}',
 ]
+# ... and the squeeze the state reports hidden too: the expert's squeeze rate depends on slip alone, but in the
+# demonstrations a high squeeze (a heavy box that slipped long) goes with a rising one, and with the hand's motion
+# hidden the policy crushed heavy boxes by squeezing on while nothing slipped (README, tactile step 12).
+NO_COPYCAT = [
+    "--policy.n_obs_steps=1",
+    "--policy.observation_noise_std=1.0",
+    '--policy.observation_noise_dims={"observation.state": [3, 4, 5, 7]}',
+]
 # No recovery perturbations: in the absolute-force action mode they biased the learned squeeze upward (more
 # crushes, README); the rate mode's demonstrations are used as the expert drives them.
 PERTURB: list[str] = []
@@ -92,6 +100,8 @@ RUNS = {
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
     "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
     "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
+    "tdp_no_copycat": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
+    "tdp_no_copycat_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -105,6 +115,8 @@ VARIANTS = {
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
     "tdp_recovery_hand_only": Variant("tdp_recovery_hand_only", WARM_START),
+    "tdp_no_copycat": Variant("tdp_no_copycat", WARM_START),
+    "tdp_no_copycat_no_tactile": Variant("tdp_no_copycat_no_tactile", WARM_START),
     # its boundary inits, chosen on validation seeds
     "tdp_no_hand_motion_ws0.1": Variant(
         "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]
@@ -145,6 +157,8 @@ COMPARISONS = [
     ("tdp_recovery_hand", "tdp", "disturbed"),
     ("tdp_no_hand_motion", "tdp", "clean"),
     ("tdp_no_hand_motion", "tdp", "disturbed"),
+    ("tdp_no_copycat", "tdp_no_hand_motion", "clean"),
+    ("tdp_no_copycat", "tdp_no_hand_motion", "disturbed"),
     ("tdp_recovery_hand_only", "tdp", "clean"),
     ("tdp_recovery_hand_only", "tdp", "disturbed"),
 ]
