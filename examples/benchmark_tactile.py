@@ -10,8 +10,10 @@ Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp
 perturbations), steps, batch, seed, LR schedule and widths:
 
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
-  encoder, signed-log squeeze state, warm-started boundary init); ``tdp_ddim2`` is the same checkpoint with the
-  paper's init (DDIM-2 from noise at every chunk boundary);
+  encoder, signed-log squeeze state, one observation step with the hand's velocity and the commanded squeeze
+  hidden by training noise, warm-started boundary init); ``tdp_ddim2`` is the same checkpoint with the paper's
+  init (DDIM-2 from noise at every chunk boundary); ``tdp_hand_motion`` is the previous default (two observation
+  steps, nothing hidden);
 - ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
 - ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
   and images, so it trains on a copy of the data with the tactile vector appended to the box position in
@@ -20,7 +22,7 @@ perturbations), steps, batch, seed, LR schedule and widths:
 - ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
   ``observation.environment_state``).
 
-Validation runs (not in the default set; README, tactile steps 9–12): ``tdp_recovery``, ``tdp_recovery_hand`` and
+Validation runs (not in the default set; README, tactile steps 9–13): ``tdp_recovery``, ``tdp_recovery_hand`` and
 ``tdp_recovery_hand_only`` train ``tdp``'s configuration on recollections of the same seeds with recovery
 perturbations on the squeeze rate, on the hand's height and the squeeze, or on the hand's height alone (extra
 collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation step and trains with noise on
@@ -88,8 +90,11 @@ TIERS = {
     ),
 }
 RUNS = {
-    "tdp": Run("tdp", TDP_BEST),
-    "tdp_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
+    "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
+    "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
+    # the previous default, which sees the hand's motion and the squeeze it commanded (README, tactile steps 9-13)
+    "tdp_hand_motion": Run("tdp", TDP_BEST),
+    "tdp_hand_motion_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
     "tdp_recovery": Run("tdp", TDP_BEST, dataset="recovery_squeeze"),
     "tdp_recovery_hand": Run("tdp", TDP_BEST, dataset="recovery_hand_squeeze"),
     "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
@@ -100,8 +105,6 @@ RUNS = {
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
     "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
     "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
-    "tdp_no_copycat": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
-    "tdp_no_copycat_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -115,8 +118,9 @@ VARIANTS = {
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
     "tdp_recovery_hand_only": Variant("tdp_recovery_hand_only", WARM_START),
-    "tdp_no_copycat": Variant("tdp_no_copycat", WARM_START),
-    "tdp_no_copycat_no_tactile": Variant("tdp_no_copycat_no_tactile", WARM_START),
+    "tdp_hand_motion": Variant("tdp_hand_motion", WARM_START),
+    "tdp_hand_motion_no_tactile": Variant("tdp_hand_motion_no_tactile", WARM_START),
+    "tdp_hand_motion_ddim2": Variant("tdp_hand_motion"),
     # its boundary inits, chosen on validation seeds
     "tdp_no_hand_motion_ws0.1": Variant(
         "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]
@@ -150,17 +154,21 @@ COMPARISONS = [
     ("tdp", "diffusion", "disturbed"),
     ("tdp_conv", "tdp_mlp", "clean"),
     ("tdp_pca", "tdp_mlp", "clean"),
-    ("tdp", "tdp_linear_state_force", "clean"),
-    ("tdp_recovery", "tdp", "clean"),
-    ("tdp_recovery", "tdp", "disturbed"),
-    ("tdp_recovery_hand", "tdp", "clean"),
-    ("tdp_recovery_hand", "tdp", "disturbed"),
-    ("tdp_no_hand_motion", "tdp", "clean"),
-    ("tdp_no_hand_motion", "tdp", "disturbed"),
-    ("tdp_no_copycat", "tdp_no_hand_motion", "clean"),
-    ("tdp_no_copycat", "tdp_no_hand_motion", "disturbed"),
-    ("tdp_recovery_hand_only", "tdp", "clean"),
-    ("tdp_recovery_hand_only", "tdp", "disturbed"),
+    ("tdp_hand_motion", "tdp_linear_state_force", "clean"),
+    ("tdp", "tdp_hand_motion", "clean"),
+    ("tdp", "tdp_hand_motion", "disturbed"),
+    ("tdp", "tdp_no_hand_motion", "clean"),
+    ("tdp", "tdp_no_hand_motion", "disturbed"),
+    ("tdp_no_hand_motion", "tdp_hand_motion", "clean"),
+    ("tdp_no_hand_motion", "tdp_hand_motion", "disturbed"),
+    ("tdp_recovery", "tdp_hand_motion", "clean"),
+    ("tdp_recovery", "tdp_hand_motion", "disturbed"),
+    ("tdp_recovery_hand", "tdp_hand_motion", "clean"),
+    ("tdp_recovery_hand", "tdp_hand_motion", "disturbed"),
+    ("tdp_recovery_hand_only", "tdp_hand_motion", "clean"),
+    ("tdp_recovery_hand_only", "tdp_hand_motion", "disturbed"),
+    ("tdp_hand_motion", "tdp_hand_motion_no_tactile", "clean"),
+    ("tdp_hand_motion", "tdp_hand_motion_ddim2", "clean"),
 ]
 
 

@@ -383,13 +383,14 @@ def run_benchmark(
             print(f"[{time.time() - started:6.0f}s] {name} {condition}: {_brief(entry[condition])}", flush=True)
         latency_cache = work / "eval" / f"{name}_latency.json"
         cached = json.loads(latency_cache.read_text()) if latency_cache.exists() else {}
-        if cached.get("eval_args") != variant.eval_args:
+        if cached.get("eval_args") != variant.eval_args or cached.get("checkpoint") != str(final):
             cached = {
                 **checkpoint_tick_latency(final, variant.eval_args, tier.latency_ticks),
                 "eval_args": variant.eval_args,
+                "checkpoint": str(final),
             }
             latency_cache.write_text(json.dumps(cached))
-        entry["latency_ms"] = {k: v for k, v in cached.items() if k != "eval_args"}
+        entry["latency_ms"] = {k: v for k, v in cached.items() if k not in ("eval_args", "checkpoint")}
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
