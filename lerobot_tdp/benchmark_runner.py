@@ -118,9 +118,10 @@ class BenchmarkSpec:
     # Further collections of the same seeds and episode count, each with its own extra lerobot-tdp-collect flags
     # (e.g. recovery perturbations): name → flags. Collected into <work>/data_<name> when a chosen run needs it.
     extra_collections: dict[str, list[str]] = field(default_factory=dict)
-    # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes) →
-    # {metric: [value per episode]}; each metric's mean (in %) joins the scores as "pc_<metric>".
-    episode_metrics: Callable[[Path, int, int], dict[str, list]] | None = None
+    # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes, the
+    # condition's env flags) → {metric: [value per episode]}; each metric's mean (in %) joins the scores as
+    # "pc_<metric>".
+    episode_metrics: Callable[[Path, int, int, list[str]], dict[str, list]] | None = None
     train_common: Callable[[Run, Tier], list[str]] | None = None  # per-policy-type flags (e.g. DP's horizon)
     description: str = ""
 
@@ -272,7 +273,9 @@ def evaluate(
     scores = eval_scores(cmd, out, episodes, env=child_env())
     scores["command"] = cmd[1:]
     if spec.episode_metrics is not None:
-        for metric, values in spec.episode_metrics(out / "recordings", seed, episodes).items():
+        for metric, values in spec.episode_metrics(
+            out / "recordings", seed, episodes, [*env_args, *v.env_args]
+        ).items():
             scores["episodes"][metric] = values
             scores[f"pc_{metric}"] = 100.0 * sum(map(float, values)) / len(values)
     shutil.rmtree(out / "recordings", ignore_errors=True)  # lengths and metrics are read; videos are not kept
@@ -281,9 +284,8 @@ def evaluate(
 
 
 def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
-    """Collect ``tier.episodes`` demonstrations from seed 0 into ``root`` unless a finished collection is there."""
-    if (root / "meta" / "collection.json").exists():
-        return
+    """Collect ``tier.episodes`` demonstrations from seed 0 into ``root`` unless a finished collection made with
+    the same settings is there (one made otherwise is an error, not silently reused)."""
     cmd = [
         str(BIN / "lerobot-tdp-collect"),
         *collect_args,
@@ -293,7 +295,33 @@ def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
         "--num_workers=2",
         "--overwrite=true",
     ]
+    if (root / "meta" / "collection.json").exists():
+        check_collection(cmd[1:], root)
+        return
     run_cli(cmd, log, env=child_env())
+
+
+def check_collection(collect_flags: list[str], root: Path) -> None:
+    """Raise if the finished collection in ``root`` was not made with ``collect_flags``' task, observation type,
+    seed, episode count, perturbation and expert parameters (defaults included: a changed expert default counts)."""
+    from .collect import parse_args
+
+    cfg = parse_args(collect_flags)
+    recorded = json.loads((root / "meta" / "collection.json").read_text())
+    wanted = {
+        "task": cfg.task,
+        "obs_type": cfg.obs_type,
+        "seed": cfg.seed,
+        "episodes": cfg.num_episodes,
+        "perturbation": json.loads(json.dumps(asdict(cfg.perturbation))),
+        "expert": cfg.expert,
+    }
+    saved = sum(e["saved"] for e in recorded.get("episodes", []))
+    have = {k: recorded.get(k) for k in wanted} | {"episodes": saved}
+    differ = {k: (have[k], wanted[k]) for k in wanted if have[k] != wanted[k]}
+    if differ:
+        detail = "; ".join(f"{k}: recorded {a!r}, asked {b!r}" for k, (a, b) in differ.items())
+        raise ValueError(f"{root} holds a collection made otherwise ({detail}); delete it to collect again.")
 
 
 def collection_summary(collect_args: list[str], collection: dict) -> dict:
@@ -428,11 +456,44 @@ def run_benchmark(
     }
     if curves:
         results["curves"] = curves
+    results = merge_with_previous(results, results_path)
     pool, pairs = comparison_pool(spec, results, compare_with)
     comparisons = comparisons_table(pool, pairs)
     write_results(results, results_path, extra_markdown=comparisons)
     print("\n" + markdown_table(results) + "\n\n" + comparisons + f"\n\nwrote {results_path}", flush=True)
     return results
+
+
+def merge_with_previous(results: dict, path: Path) -> dict:
+    """``results`` plus the policies (and curves) of the results file already at ``path`` that this run did not
+    evaluate, when that file was made on the same data, budget and seeds: a run of a few ``--policies`` adds to
+    the table instead of replacing it. A file made otherwise is replaced (and says so)."""
+    if not path.exists():
+        return results
+    previous = json.loads(path.read_text())
+
+    def same_setting(r: dict) -> str:
+        demos = {k: v for k, v in r.get("dataset", {}).items() if k != "extra_collections"}
+        budget = {k: v for k, v in r.get("budget", {}).items() if k != "wall_min"}
+        return json.dumps([demos, budget], sort_keys=True)  # as JSON: a tuple here is a list in the file
+
+    if same_setting(previous) != same_setting(results):
+        print(f"replacing {path}: it was made with other data, budget or seeds", flush=True)
+        return results
+    kept = {k: v for k, v in previous["policies"].items() if k not in results["policies"]}
+    if not kept:
+        return results
+    merged = {**results, "policies": {**kept, **results["policies"]}}
+    extra = previous["dataset"].get("extra_collections", {}) | results["dataset"].get("extra_collections", {})
+    if extra:
+        merged["dataset"] = {**results["dataset"], "extra_collections": extra}
+    curves = {k: v for k, v in previous.get("curves", {}).items() if k in kept} | results.get("curves", {})
+    if curves:
+        merged["curves"] = curves
+    earlier = [previous["command"], *previous.get("earlier_commands", [])]
+    merged["earlier_commands"] = list(dict.fromkeys(c for c in earlier if c != results["command"]))
+    print(f"kept {sorted(kept)} from {path} (same data, budget and seeds)", flush=True)
+    return merged
 
 
 def _summary(scores: dict) -> dict:

@@ -265,6 +265,44 @@ def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeyp
     assert "--policy.num_inference_steps=10" in calls[-1]
 
 
+def _write_collection_record(collect_flags, root, **changes):
+    """The meta/collection.json lerobot-tdp-collect would write for ``collect_flags`` (no frames), with ``changes``."""
+    from dataclasses import asdict
+
+    from lerobot_tdp.collect import parse_args
+
+    cfg = parse_args(collect_flags)
+    record = {
+        "task": cfg.task,
+        "obs_type": cfg.obs_type,
+        "seed": cfg.seed,
+        "attempts": cfg.num_episodes,
+        "perturbation": json.loads(json.dumps(asdict(cfg.perturbation))),
+        "expert": cfg.expert,
+        "episodes": [{"seed": cfg.seed + i, "saved": True} for i in range(cfg.num_episodes)],
+    } | changes
+    (root / "meta").mkdir(parents=True, exist_ok=True)
+    (root / "meta" / "collection.json").write_text(json.dumps(record))
+
+
+def test_a_finished_collection_is_reused_only_if_made_the_same_way(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    monkeypatch.setattr(benchmark_runner, "run_cli", lambda *a, **k: pytest.fail("collected again"))
+    spec = _load_example("benchmark_tactile").SPEC
+    tier = spec.tiers["smoke"]
+    flags = [*spec.collect_args, f"--num_episodes={tier.episodes}", "--seed=0", f"--root={tmp_path / 'data'}"]
+    _write_collection_record(flags, tmp_path / "data")
+    benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")  # reused
+
+    _write_collection_record(flags, tmp_path / "data", expert={"slip_gain": 0.05})  # the first expert version
+    with pytest.raises(ValueError, match=r"expert: recorded \{'slip_gain': 0.05\}, asked \{'slip_gain': 0.3\}"):
+        benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")
+    _write_collection_record(flags, tmp_path / "data", episodes=[{"saved": True}])
+    with pytest.raises(ValueError, match=f"episodes: recorded 1, asked {tier.episodes}\\); delete it"):
+        benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")
+
+
 def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
@@ -273,8 +311,7 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     def fake_run_cli(cmd, log, env=None, mode="w"):
         root = Path(next(a for a in cmd if a.startswith("--root=")).split("=", 1)[1])
         collected.append((root.name, cmd))
-        (root / "meta").mkdir(parents=True)
-        (root / "meta" / "collection.json").write_text(json.dumps({"attempts": 3, "episodes": []}))
+        _write_collection_record(cmd[1:], root)
         return 0, 0.0
 
     monkeypatch.setattr(benchmark_runner, "run_cli", fake_run_cli)
@@ -292,6 +329,47 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
 
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_recovery"])
     assert len(collected) == 2  # a finished collection is reused
+
+
+def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):
+    from lerobot_tdp.benchmark_runner import merge_with_previous
+
+    def results(policies, steps=4000, command="run"):
+        budget = {"steps": steps, "curve_steps": (), "wall_min": 1.0}  # a tuple: a list once in the file
+        return {"command": command, "dataset": {"episodes": 3}, "budget": budget,
+                "policies": {p: {"clean": p} for p in policies}}  # fmt: skip
+
+    path = tmp_path / "results.json"
+    assert merge_with_previous(results(["tdp"]), path) == results(["tdp"])  # no file yet
+    path.write_text(json.dumps(results(["tdp", "diffusion"], command="first")))
+    merged = merge_with_previous(results(["tdp", "tdp_ddim2"], command="second"), path)
+    assert sorted(merged["policies"]) == ["diffusion", "tdp", "tdp_ddim2"]
+    assert merged["policies"]["tdp"] == {"clean": "tdp"} and merged["earlier_commands"] == ["first"]
+    other_budget = merge_with_previous(results(["tdp_ddim2"], steps=12000), path)
+    assert sorted(other_budget["policies"]) == ["tdp_ddim2"]  # made otherwise: replaced, not mixed
+
+
+def test_crushes_are_read_against_the_crush_force_of_the_evaluated_condition(tmp_path):
+    """The disturbance's pull raises a box's crush force with its load, so one peak squeeze can crush the clean
+    box and not the pulled one; the metric must use the condition's env, as the env itself does."""
+    pd = pytest.importorskip("pandas")
+    from lerobot_tdp.envs.tactile_grasp import TactileGraspEnv
+
+    seed = 123
+    clean, pulled = (TactileGraspEnv(disturbance=d, render_mode=None) for d in (False, True))
+    clean.reset(seed=seed), pulled.reset(seed=seed)
+    squeeze = 0.5 * (clean.hidden.crush_force + pulled.hidden.crush_force)  # between the two crush forces
+    state = np.zeros(8)
+    state[7] = squeeze
+    root = tmp_path / "recordings" / "env_0" / "data" / "chunk-000"
+    root.mkdir(parents=True)
+    pd.DataFrame({"agent_pos": [state], "action": [np.zeros(4)]}).to_parquet(root / "file-000.parquet")
+    crushed = _load_example("benchmark_tactile").crushed_episodes
+    # a batch of one: the runner finds the recording by its meta/ folder
+    (tmp_path / "recordings" / "env_0" / "meta").mkdir()
+    assert crushed(tmp_path / "recordings", seed, 1, ["--env.type=tactile_grasp"]) == {"crushed": [True]}
+    disturbed = ["--env.type=tactile_grasp", "--env.disturbance=true"]
+    assert crushed(tmp_path / "recordings", seed, 1, disturbed) == {"crushed": [False]}
 
 
 def test_checkpoint_minutes_follow_the_train_log_and_skip_a_resume_pause():
