@@ -6,8 +6,8 @@ real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
-Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``, without recovery
-perturbations), steps, batch, seed, LR schedule and widths:
+Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``: the expert at its default
+slip gain, without recovery perturbations), steps, batch, seed, LR schedule and widths:
 
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
   encoder, signed-log squeeze state, one observation step with the hand's velocity and the commanded squeeze
@@ -22,7 +22,9 @@ perturbations), steps, batch, seed, LR schedule and widths:
 - ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
   ``observation.environment_state``).
 
-Validation runs (not in the default set; README, tactile steps 9–13): ``tdp_recovery``, ``tdp_recovery_hand`` and
+Validation runs (not in the default set; README, tactile steps 9–14): ``tdp_expert_v0`` trains ``tdp``'s
+configuration on the first expert version's demonstrations (slip gain 0.05, an extra collection of the same
+seeds), which every tactile result before step 14 used; ``tdp_recovery``, ``tdp_recovery_hand`` and
 ``tdp_recovery_hand_only`` train ``tdp``'s configuration on recollections of the same seeds with recovery
 perturbations on the squeeze rate, on the hand's height and the squeeze, or on the hand's height alone (extra
 collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation step and trains with noise on
@@ -72,6 +74,9 @@ RECOVERY_HAND_SQUEEZE = ["--perturb_scale=2.0", "--perturb_dims=[2,3]"]
 # ... and for the hand's height alone (`tdp_recovery_hand_only`, 4 mm): the squeeze bursts of the run above slowed
 # the learned squeeze (README, step 10), so here the squeeze is left as the expert drives it.
 RECOVERY_HAND = ["--perturb_scale=2.0", "--perturb_dims=[2]"]
+# The first expert version's demonstrations (slip gain 0.05: slow to find the squeeze, re-grasps; README, step 14),
+# what every tactile result before step 14 trained on (`tdp_expert_v0`).
+EXPERT_V0 = ['--expert_options={"slip_gain": 0.05}']
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -105,6 +110,7 @@ RUNS = {
     "tdp_linear_state_force": Run("tdp", ["--policy.tactile_encoder=conv"]),
     "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
     "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
+    "tdp_expert_v0": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="expert_v0"),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -119,6 +125,7 @@ VARIANTS = {
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
     "tdp_recovery_hand_only": Variant("tdp_recovery_hand_only", WARM_START),
     "tdp_hand_motion": Variant("tdp_hand_motion", WARM_START),
+    "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
     "tdp_hand_motion_no_tactile": Variant("tdp_hand_motion_no_tactile", WARM_START),
     "tdp_hand_motion_ddim2": Variant("tdp_hand_motion"),
     # its boundary inits, chosen on validation seeds
@@ -143,6 +150,8 @@ VARIANTS = {
 }
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
+    ("tdp", "tdp_expert_v0", "clean"),
+    ("tdp", "tdp_expert_v0", "disturbed"),
     ("tdp", "tdp_ddim2", "clean"),
     ("tdp", "tdp_ddim2", "disturbed"),
     ("tdp", "tdp_no_tactile", "disturbed"),
@@ -182,15 +191,16 @@ def touch_as_env_state(src: Path, dst: Path) -> None:
     as_environment_state(src, dst, ("observation.environment_state", "observation.tactile"), overwrite=True)
 
 
-def crushed_episodes(recordings: Path, seed: int, episodes: int) -> dict[str, list]:
+def crushed_episodes(recordings: Path, seed: int, episodes: int, env_args: list[str]) -> dict[str, list]:
     """Per episode (one env per seed, as lerobot-eval batches them): was the peak commanded squeeze above that
-    seed's hidden crush force (the env's own rule)? The squeeze each recorded action commanded is the recorded
-    state's squeeze (the previous command) moved by the action's squeeze rate."""
+    seed's hidden crush force (the env's own rule, in the evaluated condition: the disturbance's pull raises the
+    crush force with the load)? The squeeze each recorded action commanded is the recorded state's squeeze (the
+    previous command) moved by the action's squeeze rate."""
     import pandas as pd
 
     from lerobot_tdp.envs.tactile_grasp import GRIP_RANGE, SQUEEZE_RATE_MAX, TactileGraspEnv, squeeze_exp, squeeze_log
 
-    env = TactileGraspEnv(render_mode=None)
+    env = TactileGraspEnv(disturbance="--env.disturbance=true" in env_args, render_mode=None)
     crushed = []
     for i in range(episodes):
         root = next(recordings.rglob(f"env_{i}")) if episodes > 1 else next(recordings.rglob("meta")).parent
@@ -220,6 +230,7 @@ SPEC = BenchmarkSpec(
         "recovery_squeeze": RECOVERY_SQUEEZE,
         "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE,
         "recovery_hand": RECOVERY_HAND,
+        "expert_v0": EXPERT_V0,
     },
     train_common=matched_train_args,
     episode_metrics=crushed_episodes,

@@ -65,6 +65,9 @@ class CollectConfig:
     # Which action dimensions a burst changes (default: every dimension the task perturbs), e.g. [0,1,2] for the
     # tactile grasp's hand only.
     perturb_dims: list[int] | None = None
+    # The expert's tunable parameters, as JSON, e.g. '{"slip_gain": 0.05}' for the tactile grasp's first expert
+    # version; unknown names are an error. The parameters used (defaults included) go into meta/collection.json.
+    expert_options: dict[str, float] | None = None
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -85,7 +88,13 @@ class CollectConfig:
         if self.max_attempts < self.num_episodes:
             raise ValueError(f"--max_attempts={self.max_attempts} is below --num_episodes={self.num_episodes}.")
         get_task(self.task).check_obs_type(self.obs_type)
+        self.expert  # validates the expert options  # noqa: B018
         self.perturbation  # validates the perturbation fields  # noqa: B018
+
+    @property
+    def expert(self) -> dict[str, float]:
+        """The expert's parameters: its defaults with ``expert_options`` applied."""
+        return get_task(self.task).expert_parameters(self.expert_options)
 
     @property
     def perturbation(self) -> Perturbation:
@@ -95,9 +104,9 @@ class CollectConfig:
         )
 
 
-def _run_attempt(args: tuple[str, str, int, int, Perturbation]) -> EpisodeRecord:
-    task_name, obs_type, seed, max_steps, perturbation = args
-    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation)
+def _run_attempt(args: tuple[str, str, int, int, Perturbation, dict]) -> EpisodeRecord:
+    task_name, obs_type, seed, max_steps, perturbation, expert = args
+    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation, expert)
 
 
 def attempts_in_seed_order(cfg: CollectConfig):
@@ -105,7 +114,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
     seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation))
+            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, cfg.expert))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -114,7 +123,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation)
+                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, cfg.expert)
                 pending.append(pool.apply_async(_run_attempt, (args,)))
 
         for _ in range(2 * cfg.num_workers):
@@ -186,6 +195,7 @@ def collect(cfg: CollectConfig) -> Path:
         "seed": cfg.seed,
         "attempts": len(log),
         "perturbation": asdict(cfg.perturbation),
+        "expert": cfg.expert,
         "episodes": log,
     }
     (staging / COLLECTION_FILE).write_text(json.dumps(summary, indent=1))

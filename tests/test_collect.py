@@ -131,6 +131,12 @@ def test_too_many_failures_leave_nothing_behind(tmp_path):
         (["--task=pusht", "--num_episodes=0", "--root=/tmp/x"], "--num_episodes must be >= 1"),
         (["--task=pusht", "--num_workers=0", "--root=/tmp/x"], "--num_workers must be >= 1"),
         (["--task=pusht"], "--root is required"),
+        (["--task=pusht", "--root=/tmp/x", '--expert_options={"slip_gain": 0.1}'], "not options of the pusht expert"),
+        (
+            ["--task=tactile_grasp", "--root=/tmp/x", '--expert_options={"gain": 0.1}'],
+            "not options of the tactile_grasp expert",
+        ),
+        (["--task=tactile_grasp", "--root=/tmp/x", '--expert_options={"slip_gain": 0}'], "slip_gain must be > 0"),
     ],
 )
 def test_bad_arguments_are_clear(args, message):

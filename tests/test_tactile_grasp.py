@@ -142,6 +142,34 @@ def test_expert_succeeds_and_blind_fixed_forces_mostly_fail(action_mode):
         assert sum(blind) <= 6, f"fixed {force} N succeeded on {sum(blind)}/12"
 
 
+def test_the_expert_finds_the_squeeze_before_its_pads_slide_off_a_resting_box():
+    """The first expert version (slip gain 0.05) squeezed up so slowly that its pads slid up heavy boxes and it went
+    back down to re-grasp them; at the default gain it lifts the same boxes without a re-grasp, sooner."""
+    env = TactileGraspEnv()
+
+    def regrasps_and_steps(expert, seed):
+        env.reset(seed=seed)
+        expert.reset(seed)
+        regrasps, steps, info = 0, 0, {}
+        while not info.get("is_success") and steps < 300:
+            before = expert.phase
+            action = expert.act(env)
+            regrasps += expert.phase == "regrasp" and before != "regrasp"
+            *_, info = env.step(action)
+            steps += 1
+        assert info["is_success"], f"seed {seed}: {type(expert).__name__} failed"
+        return regrasps, steps
+
+    seeds = range(8)
+    old = [regrasps_and_steps(TactileGraspExpert(slip_gain=0.05), s) for s in seeds]
+    new = [regrasps_and_steps(TactileGraspExpert(), s) for s in seeds]
+    assert sum(r for r, _ in old) >= 4, old
+    assert sum(r for r, _ in new) == 0, new
+    assert np.mean([n for _, n in new]) < 0.85 * np.mean([n for _, n in old])
+    with pytest.raises(ValueError, match="slip_gain must be > 0"):
+        TactileGraspExpert(slip_gain=-1.0)
+
+
 def test_cameras_render_headless():
     env = TactileGraspEnv(obs_type="pixels_agent_pos", image_size=64)
     obs, _ = env.reset(seed=0)
@@ -171,6 +199,7 @@ def test_collected_dataset_round_trips(tmp_path):
     )
     log = json.loads((root / "meta" / "collection.json").read_text())
     assert log["task"] == "tactile_grasp" and all(e["success"] for e in log["episodes"])
+    assert log["expert"] == {"slip_gain": TactileGraspExpert().slip_gain}  # what made the data, defaults included
     ds = LeRobotDataset("local/tactile_grasp_image", root=root)
     assert ds.num_episodes == 2
     frame = ds[0]

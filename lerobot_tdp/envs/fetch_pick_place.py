@@ -183,9 +183,15 @@ class FetchPickPlaceTask(Task):
         }
 
     def run_expert_episode(
-        self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation: Perturbation | None = None
+        self,
+        obs_type: str,
+        seed: int,
+        max_steps: int = MAX_EPISODE_STEPS,
+        perturbation: Perturbation | None = None,
+        expert_options: dict[str, float] | None = None,
     ) -> EpisodeRecord:
         """Run the scripted expert from ``reset(seed=seed)`` until success or ``max_steps`` steps."""
+        self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
         from ..experts.fetch_pick_place_expert import FetchPickPlaceExpert
 
         self.check_obs_type(obs_type)

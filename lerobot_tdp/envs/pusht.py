@@ -58,9 +58,15 @@ class PushTTask(Task):
         return features
 
     def run_expert_episode(
-        self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation: Perturbation | None = None
+        self,
+        obs_type: str,
+        seed: int,
+        max_steps: int = MAX_EPISODE_STEPS,
+        perturbation: Perturbation | None = None,
+        expert_options: dict[str, float] | None = None,
     ) -> EpisodeRecord:
         """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
+        self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
         from ..experts.pusht_expert import PushTExpert
 
         env = make_pusht_env(obs_type)

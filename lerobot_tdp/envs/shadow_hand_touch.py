@@ -116,8 +116,14 @@ class ShadowHandTouchTask(Task):
         }
 
     def run_expert_episode(
-        self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation: Perturbation | None = None
+        self,
+        obs_type: str,
+        seed: int,
+        max_steps: int = MAX_EPISODE_STEPS,
+        perturbation: Perturbation | None = None,
+        expert_options: dict[str, float] | None = None,
     ) -> EpisodeRecord:
+        self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
         self.check_obs_type(obs_type)
         if perturbation is not None and perturbation.enabled:
             raise ValueError("shadow_hand_touch records exploratory motions: recovery perturbations do not apply.")

@@ -38,6 +38,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..dataset_tools import tactile_feature
+from ..experts.tactile_grasp_expert import SLIP_GAIN
 from .tasks import PerturbationBursts, Task, record_expert_episode
 
 try:  # the [tactile] extra; the constants and helpers below (what TactileGraspEnvConfig reads) work without it
@@ -464,9 +465,17 @@ class TactileGraspTask(Task):
     fps = FPS
     description = TASK_DESCRIPTION
     obs_types = tuple(COLLECT_OBS_TYPES)
+    expert_defaults = {"slip_gain": SLIP_GAIN}
 
     def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
         self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode
+
+    def expert_parameters(self, options: dict[str, float] | None = None) -> dict[str, float]:
+        from ..experts.tactile_grasp_expert import TactileGraspExpert
+
+        parameters = super().expert_parameters(options)
+        TactileGraspExpert(**parameters)  # its own checks (e.g. slip_gain > 0), before any episode runs
+        return parameters
 
     def features(self, obs_type: str) -> dict:
         self.check_obs_type(obs_type)
@@ -499,12 +508,19 @@ class TactileGraspTask(Task):
             render_mode=None,
         )
 
-    def run_expert_episode(self, obs_type: str, seed: int, max_steps: int = MAX_EPISODE_STEPS, perturbation=None):
+    def run_expert_episode(
+        self,
+        obs_type: str,
+        seed: int,
+        max_steps: int = MAX_EPISODE_STEPS,
+        perturbation=None,
+        expert_options: dict[str, float] | None = None,
+    ):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
 
         env = self.make_env(obs_type)
-        expert = TactileGraspExpert()
+        expert = TactileGraspExpert(**self.expert_parameters(expert_options))
         expert.reset(seed)
         perturb = (
             PerturbationBursts(

@@ -80,6 +80,19 @@ class Task:
     fps: int
     description: str
     obs_types: tuple[str, ...]
+    # The expert's tunable parameters and their defaults (``lerobot-tdp-collect --expert_options``).
+    expert_defaults: dict[str, float] = {}
+
+    def expert_parameters(self, options: dict[str, float] | None = None) -> dict[str, float]:
+        """The expert's parameters: the defaults with ``options`` applied; an unknown name is an error."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(self.expert_defaults))
+        if unknown:
+            accepted = sorted(self.expert_defaults) or "none"
+            raise ValueError(
+                f"--expert_options {unknown} are not options of the {self.name} expert (accepted: {accepted})."
+            )
+        return {**self.expert_defaults, **{k: float(v) for k, v in options.items()}}
 
     def check_obs_type(self, obs_type: str) -> None:
         if obs_type not in self.obs_types:
@@ -91,7 +104,12 @@ class Task:
         raise NotImplementedError
 
     def run_expert_episode(
-        self, obs_type: str, seed: int, max_steps: int, perturbation: Perturbation | None = None
+        self,
+        obs_type: str,
+        seed: int,
+        max_steps: int,
+        perturbation: Perturbation | None = None,
+        expert_options: dict[str, float] | None = None,
     ) -> EpisodeRecord:
         raise NotImplementedError
 

@@ -3,9 +3,18 @@
 ``TactileGraspExpert`` reads touch: it closes gently until both pads register contact, then lifts in small
 steps; the faster the pads' slip channels say the box slides, the more it raises the squeeze and the less it
 rises, so it settles just above the force that holds each box. Both responses are continuous in the slip speed
-(a squeeze ratio of 1 + 5 % per cm/s above 0.5 cm/s, at most +15 % a tick; the rise fades to 0 at 2 cm/s):
-a bang-bang threshold made the demonstrated action jump between nearly identical observations, which a learned
-policy can only average, and that average (a squeeze that creeps up while nothing slips) crushes the box.
+(a squeeze ratio of 1 + ``slip_gain`` per cm/s above 0.5 cm/s, at most +15 % a tick; the rise fades to 0 at
+2 cm/s): a bang-bang threshold made the demonstrated action jump between nearly identical observations, which a
+learned policy can only average, and that average (a squeeze that creeps up while nothing slips) crushes the box.
+
+``slip_gain`` = 0.3 (the cap is reached at 1 cm/s). The first version used 0.05: its squeeze found a heavy box's
+holding force so slowly that the pads slid 8 mm up the resting box and it went back down to re-grasp, 1.15 times
+an episode (60 seeds). A re-grasp drives the hand down with the pads slipping and the squeeze held, so in those
+demonstrations a slip reading meant "squeeze up" or "hold", and the policy trained on them answered slip with a
+third to a half of the expert's squeeze rate and kept rising over a box left on the table (README, tactile step
+14). At 0.3, on validation seeds 50000–50199: one re-grasp and one crush in 200 episodes (99 % clean, 100 %
+disturbed), 132 ticks to success on average instead of 181. ``--expert_options='{"slip_gain": 0.05}'`` (of
+``lerobot-tdp-collect``) makes the first version's demonstrations.
 Privileged state is used only for the box's position (approach) and its height (whether it still rests on the
 table). It never sees mass, friction or crush force.
 
@@ -23,7 +32,7 @@ LIFT_STEP = 0.001  # m per tick
 OPEN_FORCE = -2.0  # N
 TOUCH_FORCE = 0.3  # N used to close onto the box
 SLIP_DEADBAND = 0.5  # cm/s of mean taxel slip below which the box counts as held (contact jitter reads ~0.3)
-SLIP_GAIN = 0.05  # squeeze increase per tick per cm/s of slip above the dead band
+SLIP_GAIN = 0.3  # squeeze increase per tick per cm/s of slip above the dead band (0.05 in the first version)
 MAX_SQUEEZE_STEP = 0.15  # at most +15 % squeeze per tick
 SLIP_STOP = 2.0  # cm/s of slip at which the hand stops rising (it rises at full speed with no slip)
 ON_TABLE = 0.002  # m of lift below which the box is still resting on the table
@@ -83,6 +92,12 @@ class _GraspMotion:
 
 
 class TactileGraspExpert(_GraspMotion):
+    def __init__(self, slip_gain: float = SLIP_GAIN, noise_std: float = 0.0):
+        if not slip_gain > 0:
+            raise ValueError(f"slip_gain must be > 0 (squeeze increase per tick per cm/s of slip), got {slip_gain}.")
+        self.slip_gain = float(slip_gain)
+        super().__init__(noise_std)
+
     def reset(self, seed: int | None = None):
         super().reset(seed)
         self.force = TOUCH_FORCE
@@ -92,7 +107,9 @@ class TactileGraspExpert(_GraspMotion):
 
     def lifting_force(self, env) -> tuple[float, float]:
         slip = env.slip_speed()
-        self.force = min(self.force * (1.0 + min(MAX_SQUEEZE_STEP, SLIP_GAIN * max(0.0, slip - SLIP_DEADBAND))), 20.0)
+        self.force = min(
+            self.force * (1.0 + min(MAX_SQUEEZE_STEP, self.slip_gain * max(0.0, slip - SLIP_DEADBAND))), 20.0
+        )
         return self.force, float(np.clip(1.0 - slip / SLIP_STOP, 0.0, 1.0))
 
 
