@@ -308,14 +308,7 @@ def check_collection(collect_flags: list[str], root: Path) -> None:
 
     cfg = parse_args(collect_flags)
     recorded = json.loads((root / "meta" / "collection.json").read_text())
-    wanted = {
-        "task": cfg.task,
-        "obs_type": cfg.obs_type,
-        "seed": cfg.seed,
-        "episodes": cfg.num_episodes,
-        "perturbation": json.loads(json.dumps(asdict(cfg.perturbation))),
-        "expert": cfg.expert,
-    }
+    wanted = {**cfg.settings(), "episodes": cfg.num_episodes}
     saved = sum(e["saved"] for e in recorded.get("episodes", []))
     have = {k: recorded.get(k) for k in wanted} | {"episodes": saved}
     differ = {k: (have[k], wanted[k]) for k in wanted if have[k] != wanted[k]}

@@ -96,6 +96,17 @@ class CollectConfig:
         """The expert's parameters: its defaults with ``expert_options`` applied."""
         return get_task(self.task).expert_parameters(self.expert_options)
 
+    def settings(self) -> dict:
+        """What made a collection, as ``meta/collection.json`` records it (JSON types): task, observation type,
+        first seed, perturbation and the expert's parameters (defaults included)."""
+        return {
+            "task": self.task,
+            "obs_type": self.obs_type,
+            "seed": self.seed,
+            "perturbation": json.loads(json.dumps(asdict(self.perturbation))),
+            "expert": self.expert,
+        }
+
     @property
     def perturbation(self) -> Perturbation:
         dims = tuple(self.perturb_dims) if self.perturb_dims is not None else None
@@ -112,9 +123,10 @@ def _run_attempt(args: tuple[str, str, int, int, Perturbation, dict]) -> Episode
 def attempts_in_seed_order(cfg: CollectConfig):
     """Yield EpisodeRecords for seeds seed, seed+1, ... in order, computed by ``num_workers`` processes."""
     seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
+    expert = cfg.expert
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, cfg.expert))
+            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -123,7 +135,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, cfg.expert)
+                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert)
                 pending.append(pool.apply_async(_run_attempt, (args,)))
 
         for _ in range(2 * cfg.num_workers):
@@ -189,15 +201,7 @@ def collect(cfg: CollectConfig) -> Path:
             f"Only {saved} of {cfg.num_episodes} episodes succeeded in --max_attempts={cfg.max_attempts} attempts; "
             f"nothing was written to {root}."
         )
-    summary = {
-        "task": task.name,
-        "obs_type": cfg.obs_type,
-        "seed": cfg.seed,
-        "attempts": len(log),
-        "perturbation": asdict(cfg.perturbation),
-        "expert": cfg.expert,
-        "episodes": log,
-    }
+    summary = {**cfg.settings(), "attempts": len(log), "episodes": log}
     (staging / COLLECTION_FILE).write_text(json.dumps(summary, indent=1))
     if root.exists():
         shutil.rmtree(root)

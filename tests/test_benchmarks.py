@@ -267,18 +267,12 @@ def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeyp
 
 def _write_collection_record(collect_flags, root, **changes):
     """The meta/collection.json lerobot-tdp-collect would write for ``collect_flags`` (no frames), with ``changes``."""
-    from dataclasses import asdict
-
     from lerobot_tdp.collect import parse_args
 
     cfg = parse_args(collect_flags)
     record = {
-        "task": cfg.task,
-        "obs_type": cfg.obs_type,
-        "seed": cfg.seed,
+        **cfg.settings(),
         "attempts": cfg.num_episodes,
-        "perturbation": json.loads(json.dumps(asdict(cfg.perturbation))),
-        "expert": cfg.expert,
         "episodes": [{"seed": cfg.seed + i, "saved": True} for i in range(cfg.num_episodes)],
     } | changes
     (root / "meta").mkdir(parents=True, exist_ok=True)
