@@ -111,6 +111,11 @@ RUNS = {
     "tdp_no_hand_motion": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
     "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
     "tdp_expert_v0": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="expert_v0"),
+    # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
+    "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
+    # a wider training tube: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
+    # further is where the field was never trained (streaming alone crushes 61 % of the boxes on validation seeds)
+    "tdp_sigma0.3": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.sigma0=0.3"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -126,6 +131,16 @@ VARIANTS = {
     "tdp_recovery_hand_only": Variant("tdp_recovery_hand_only", WARM_START),
     "tdp_hand_motion": Variant("tdp_hand_motion", WARM_START),
     "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
+    "tdp_k10": Variant("tdp_k10", WARM_START),
+    "tdp_sigma0.3": Variant("tdp_sigma0.3", WARM_START),
+    # gentler boundary inits for the same checkpoint (validation): less re-noising, or none after the first tick
+    "tdp_ws0.1": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]),
+    "tdp_ws0.35": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.35"]),
+    "tdp_ws0.5": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.5"]),
+    # ... or more often: a boundary every 4 / 6 ticks instead of 8 (the field is trained on ticks 1-8 of a chunk)
+    "tdp_n4": Variant("tdp", [*WARM_START, "--policy.n_action_steps=4"]),
+    "tdp_n6": Variant("tdp", [*WARM_START, "--policy.n_action_steps=6"]),
+    "tdp_ws0.05": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.05"]),
     "tdp_hand_motion_no_tactile": Variant("tdp_hand_motion_no_tactile", WARM_START),
     "tdp_hand_motion_ddim2": Variant("tdp_hand_motion"),
     # its boundary inits, chosen on validation seeds
@@ -153,6 +168,24 @@ COMPARISONS = [
     ("tdp", "tdp_expert_v0", "clean"),
     ("tdp", "tdp_expert_v0", "disturbed"),
     ("tdp", "tdp_ddim2", "clean"),
+    ("tdp_k10", "tdp", "clean"),
+    ("tdp_k10", "tdp", "disturbed"),
+    ("tdp_sigma0.3", "tdp", "clean"),
+    ("tdp_sigma0.3", "tdp", "disturbed"),
+    ("tdp_ws0.1", "tdp", "clean"),
+    ("tdp_ws0.1", "tdp", "disturbed"),
+    ("tdp_ws0.05", "tdp", "clean"),
+    ("tdp_ws0.05", "tdp", "disturbed"),
+    ("tdp_ws0.35", "tdp", "clean"),
+    ("tdp_ws0.35", "tdp", "disturbed"),
+    ("tdp_ws0.5", "tdp", "clean"),
+    ("tdp_ws0.5", "tdp", "disturbed"),
+    ("tdp_n4", "tdp", "clean"),
+    ("tdp_n4", "tdp", "disturbed"),
+    ("tdp_n6", "tdp", "clean"),
+    ("tdp_n6", "tdp", "disturbed"),
+    ("tdp_stream_only", "tdp", "clean"),
+    ("tdp_stream_only", "tdp", "disturbed"),
     ("tdp", "tdp_ddim2", "disturbed"),
     ("tdp", "tdp_no_tactile", "disturbed"),
     ("tdp", "diffusion_tactile", "clean"),
