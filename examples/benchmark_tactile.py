@@ -28,7 +28,9 @@ seeds), which every tactile result before step 14 used; ``tdp_recovery``, ``tdp_
 ``tdp_recovery_hand_only`` train ``tdp``'s configuration on recollections of the same seeds with recovery
 perturbations on the squeeze rate, on the hand's height and the squeeze, or on the hand's height alone (extra
 collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation step and trains with noise on
-the hand's velocity (against copycat).
+the hand's velocity (against copycat); ``tdp_k10`` and ``tdp_sigma0.3`` retrain ``tdp`` with a stronger tube
+contraction or a wider tube, and ``tdp_ws*`` / ``tdp_n4`` / ``tdp_n6`` / ``tdp_stream_only`` evaluate ``tdp``'s
+checkpoint with other boundary inits or boundary spacing (README, tactile step 15: none beat ``tdp``).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -133,6 +135,8 @@ VARIANTS = {
     "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
     "tdp_k10": Variant("tdp_k10", WARM_START),
     "tdp_sigma0.3": Variant("tdp_sigma0.3", WARM_START),
+    "tdp_sigma0.3_stream_only": Variant("tdp_sigma0.3", ["--policy.inference_mode=stream_only"]),
+    "tdp_sigma0.3_ddim2": Variant("tdp_sigma0.3"),
     # gentler boundary inits for the same checkpoint (validation): less re-noising, or none after the first tick
     "tdp_ws0.1": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]),
     "tdp_ws0.35": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.35"]),
@@ -172,6 +176,12 @@ COMPARISONS = [
     ("tdp_k10", "tdp", "disturbed"),
     ("tdp_sigma0.3", "tdp", "clean"),
     ("tdp_sigma0.3", "tdp", "disturbed"),
+    ("tdp_sigma0.3_stream_only", "tdp_stream_only", "clean"),
+    ("tdp_sigma0.3_stream_only", "tdp_stream_only", "disturbed"),
+    ("tdp_sigma0.3_stream_only", "tdp", "clean"),
+    ("tdp_sigma0.3_stream_only", "tdp", "disturbed"),
+    ("tdp_sigma0.3_ddim2", "tdp", "clean"),
+    ("tdp_sigma0.3_ddim2", "tdp", "disturbed"),
     ("tdp_ws0.1", "tdp", "clean"),
     ("tdp_ws0.1", "tdp", "disturbed"),
     ("tdp_ws0.05", "tdp", "clean"),
