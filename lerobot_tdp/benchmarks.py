@@ -29,17 +29,23 @@ def run_cli(cmd: list[str], log_path: Path, env: dict | None = None, mode: str =
     with open(log_path, mode) as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
         _, status, usage = os.wait4(proc.pid, 0)
-    output = log_path.read_text()
+    output = log_path.read_text(errors="replace")  # a child's progress bars may leave a split UTF-8 sequence
     code = os.waitstatus_to_exitcode(status)
     if code != 0:
         raise RuntimeError(f"{shlex.join(cmd)} exited {code}; see {log_path}:\n{output[-3000:]}")
     return output, usage.ru_maxrss / 1024
 
 
+def log_path_for(out: Path) -> Path:
+    """``out``'s log beside it: ``<out>.log``. Not ``out.with_suffix``, which cuts a name at its last dot (the
+    evaluations of ``tdp_ws0.1`` and ``tdp_ws0.05`` would share ``tdp_ws0.log``)."""
+    return out.parent / f"{out.name}.log"
+
+
 def eval_scores(eval_cmd: list[str], out: Path, n_episodes: int, env: dict | None = None) -> dict[str, float]:
     """Run a ``lerobot-eval`` command that evaluates ``n_episodes`` in one batch with
     ``--eval.recording=true --output_dir=out``; return its scores with the mean steps to success."""
-    run_cli(eval_cmd, out.with_suffix(".log"), env=env)
+    run_cli(eval_cmd, log_path_for(out), env=env)
     info = json.loads((out / "eval_info.json").read_text())
     recording = next(out.rglob("meta/info.json")).parent.parent
     if n_episodes > 1:

@@ -15,8 +15,10 @@ import pytest
 from lerobot_tdp.benchmarks import (
     comparisons_table,
     episode_lengths_from_recording,
+    log_path_for,
     markdown_table,
     paired_difference,
+    run_cli,
     scores_from_eval,
     tick_encoder_latencies,
     train_samples_per_s,
@@ -580,3 +582,15 @@ def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tm
         spec, "curved", tmp_path, tmp_path / "r.json", ["tdp"], curves_wanted=False
     )
     assert {e[2] for e in evaluated} == {"006000"} and "curves" not in results
+
+
+def test_evaluation_logs_of_names_with_a_dot_stay_apart(tmp_path):
+    """Variant names carry values (``tdp_ws0.1``, ``tdp_ws0.05``): each evaluation keeps its own log, and a log
+    with a split UTF-8 sequence (a child's progress bar cut mid-character) is read, not a crash."""
+    outs = [tmp_path / f"tdp_ws{s}_clean_4000_s50000_n100" for s in ("0.1", "0.05", "0.35")]
+    logs = [log_path_for(out) for out in outs]
+    assert len(set(logs)) == 3
+    assert all(log.parent == tmp_path and log.name == f"{out.name}.log" for log, out in zip(logs, outs, strict=True))
+    cmd = [sys.executable, "-c", "import sys; sys.stdout.buffer.write(b'ok \\xe2\\x96')"]
+    output, _ = run_cli(cmd, logs[0])
+    assert output.startswith("ok ") and logs[0].exists() and not logs[1].exists()
