@@ -121,9 +121,15 @@ RUNS = {
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
+
+
 # The boundary init chosen on validation seeds (50000–50029, README): the streamed action re-noised to 0.25·T and
 # denoised, instead of the paper's fresh DDIM-2 sample (13 % there; DDIM-10 60 %, this 63 %).
-WARM_START = ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.25"]
+def warm_start(strength: float) -> list[str]:
+    return ["--policy.boundary_init=warm_start", f"--policy.warm_start_strength={strength}"]
+
+
+WARM_START = warm_start(0.25)
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
@@ -137,23 +143,16 @@ VARIANTS = {
     "tdp_sigma0.3": Variant("tdp_sigma0.3", WARM_START),
     "tdp_sigma0.3_stream_only": Variant("tdp_sigma0.3", ["--policy.inference_mode=stream_only"]),
     "tdp_sigma0.3_ddim2": Variant("tdp_sigma0.3"),
-    # gentler boundary inits for the same checkpoint (validation): less re-noising, or none after the first tick
-    "tdp_ws0.1": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]),
-    "tdp_ws0.35": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.35"]),
-    "tdp_ws0.5": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.5"]),
+    # other boundary inits for the same checkpoint (validation): less or more re-noising than 0.25
+    **{f"tdp_ws{s}": Variant("tdp", warm_start(s)) for s in (0.05, 0.1, 0.35, 0.5)},
     # ... or more often: a boundary every 4 / 6 ticks instead of 8 (the field is trained on ticks 1-8 of a chunk)
     "tdp_n4": Variant("tdp", [*WARM_START, "--policy.n_action_steps=4"]),
     "tdp_n6": Variant("tdp", [*WARM_START, "--policy.n_action_steps=6"]),
-    "tdp_ws0.05": Variant("tdp", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.05"]),
     "tdp_hand_motion_no_tactile": Variant("tdp_hand_motion_no_tactile", WARM_START),
     "tdp_hand_motion_ddim2": Variant("tdp_hand_motion"),
     # its boundary inits, chosen on validation seeds
-    "tdp_no_hand_motion_ws0.1": Variant(
-        "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.1"]
-    ),
-    "tdp_no_hand_motion_ws0.5": Variant(
-        "tdp_no_hand_motion", ["--policy.boundary_init=warm_start", "--policy.warm_start_strength=0.5"]
-    ),
+    "tdp_no_hand_motion_ws0.1": Variant("tdp_no_hand_motion", warm_start(0.1)),
+    "tdp_no_hand_motion_ws0.5": Variant("tdp_no_hand_motion", warm_start(0.5)),
     "tdp_no_hand_motion_ddim10": Variant("tdp_no_hand_motion", ["--policy.num_inference_steps=10"]),
     "tdp_no_hand_motion_stream_only": Variant("tdp_no_hand_motion", ["--policy.inference_mode=stream_only"]),
     "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
@@ -167,35 +166,24 @@ VARIANTS = {
     "tdp_pca": Variant("tdp_pca"),
     "tdp_linear_state_force": Variant("tdp_linear_state_force"),
 }
+# README, tactile step 15: each lever against the crushes, paired on both conditions
+STEP_15_PAIRS = [
+    ("tdp_k10", "tdp"),
+    ("tdp_sigma0.3", "tdp"),
+    ("tdp_sigma0.3_stream_only", "tdp_stream_only"),
+    ("tdp_sigma0.3_stream_only", "tdp"),
+    ("tdp_sigma0.3_ddim2", "tdp"),
+    *[(f"tdp_ws{s}", "tdp") for s in (0.1, 0.05, 0.35, 0.5)],
+    ("tdp_n4", "tdp"),
+    ("tdp_n6", "tdp"),
+    ("tdp_stream_only", "tdp"),
+]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
     ("tdp", "tdp_expert_v0", "clean"),
     ("tdp", "tdp_expert_v0", "disturbed"),
     ("tdp", "tdp_ddim2", "clean"),
-    ("tdp_k10", "tdp", "clean"),
-    ("tdp_k10", "tdp", "disturbed"),
-    ("tdp_sigma0.3", "tdp", "clean"),
-    ("tdp_sigma0.3", "tdp", "disturbed"),
-    ("tdp_sigma0.3_stream_only", "tdp_stream_only", "clean"),
-    ("tdp_sigma0.3_stream_only", "tdp_stream_only", "disturbed"),
-    ("tdp_sigma0.3_stream_only", "tdp", "clean"),
-    ("tdp_sigma0.3_stream_only", "tdp", "disturbed"),
-    ("tdp_sigma0.3_ddim2", "tdp", "clean"),
-    ("tdp_sigma0.3_ddim2", "tdp", "disturbed"),
-    ("tdp_ws0.1", "tdp", "clean"),
-    ("tdp_ws0.1", "tdp", "disturbed"),
-    ("tdp_ws0.05", "tdp", "clean"),
-    ("tdp_ws0.05", "tdp", "disturbed"),
-    ("tdp_ws0.35", "tdp", "clean"),
-    ("tdp_ws0.35", "tdp", "disturbed"),
-    ("tdp_ws0.5", "tdp", "clean"),
-    ("tdp_ws0.5", "tdp", "disturbed"),
-    ("tdp_n4", "tdp", "clean"),
-    ("tdp_n4", "tdp", "disturbed"),
-    ("tdp_n6", "tdp", "clean"),
-    ("tdp_n6", "tdp", "disturbed"),
-    ("tdp_stream_only", "tdp", "clean"),
-    ("tdp_stream_only", "tdp", "disturbed"),
+    *[(a, b, condition) for a, b in STEP_15_PAIRS for condition in ("clean", "disturbed")],
     ("tdp", "tdp_ddim2", "disturbed"),
     ("tdp", "tdp_no_tactile", "disturbed"),
     ("tdp", "diffusion_tactile", "clean"),
