@@ -96,6 +96,8 @@ TIERS = {
         curve_steps=(4000, 8000),
     ),
 }
+# Wider training tubes than the default σ0 = 0.1, chosen on validation seeds (README, tactile step 15)
+SIGMA0S = (0.2, 0.3)
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -115,9 +117,9 @@ RUNS = {
     "tdp_expert_v0": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="expert_v0"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
-    # a wider training tube: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
+    # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
     # further is where the field was never trained (streaming alone crushes 61 % of the boxes on validation seeds)
-    "tdp_sigma0.3": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.sigma0=0.3"]),
+    **{f"tdp_sigma{s}": Run("tdp", [*TDP_BEST, *NO_COPYCAT, f"--policy.sigma0={s}"]) for s in SIGMA0S},
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 TOUCH_AS_ENV = ["--env.environment_state=object_tactile"]
@@ -140,8 +142,8 @@ VARIANTS = {
     "tdp_hand_motion": Variant("tdp_hand_motion", WARM_START),
     "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
     "tdp_k10": Variant("tdp_k10", WARM_START),
-    "tdp_sigma0.3": Variant("tdp_sigma0.3", WARM_START),
-    "tdp_sigma0.3_stream_only": Variant("tdp_sigma0.3", ["--policy.inference_mode=stream_only"]),
+    **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
+    **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
     "tdp_sigma0.3_ddim2": Variant("tdp_sigma0.3"),
     # other boundary inits for the same checkpoint (validation): less or more re-noising than 0.25
     **{f"tdp_ws{s}": Variant("tdp", warm_start(s)) for s in (0.05, 0.1, 0.35, 0.5)},
@@ -169,9 +171,9 @@ VARIANTS = {
 # README, tactile step 15: each lever against the crushes, paired on both conditions
 STEP_15_PAIRS = [
     ("tdp_k10", "tdp"),
-    ("tdp_sigma0.3", "tdp"),
+    *[(f"tdp_sigma{s}", "tdp") for s in SIGMA0S],
     ("tdp_sigma0.3_stream_only", "tdp_stream_only"),
-    ("tdp_sigma0.3_stream_only", "tdp"),
+    *[(f"tdp_sigma{s}_stream_only", "tdp") for s in SIGMA0S],
     ("tdp_sigma0.3_ddim2", "tdp"),
     *[(f"tdp_ws{s}", "tdp") for s in (0.1, 0.05, 0.35, 0.5)],
     ("tdp_n4", "tdp"),
