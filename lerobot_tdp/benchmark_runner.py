@@ -301,6 +301,10 @@ def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
     run_cli(cmd, log, env=child_env())
 
 
+# Collection settings that collections made before them do not record, with the value those collections had.
+SETTINGS_ADDED_LATER = {"record_after_success": 0}
+
+
 def check_collection(collect_flags: list[str], root: Path) -> None:
     """Raise if the finished collection in ``root`` was not made with ``collect_flags``' task, observation type,
     seed, episode count, perturbation and expert parameters (defaults included: a changed expert default counts)."""
@@ -310,7 +314,7 @@ def check_collection(collect_flags: list[str], root: Path) -> None:
     recorded = json.loads((root / "meta" / "collection.json").read_text())
     wanted = {**cfg.settings(), "episodes": cfg.num_episodes}
     saved = sum(e["saved"] for e in recorded.get("episodes", []))
-    have = {k: recorded.get(k) for k in wanted} | {"episodes": saved}
+    have = {k: recorded.get(k, SETTINGS_ADDED_LATER.get(k)) for k in wanted} | {"episodes": saved}
     differ = {k: (have[k], wanted[k]) for k in wanted if have[k] != wanted[k]}
     if differ:
         detail = "; ".join(f"{k}: recorded {a!r}, asked {b!r}" for k, (a, b) in differ.items())

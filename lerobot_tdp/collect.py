@@ -65,6 +65,11 @@ class CollectConfig:
     # Which action dimensions a burst changes (default: every dimension the task perturbs), e.g. [0,1,2] for the
     # tactile grasp's hand only.
     perturb_dims: list[int] | None = None
+    # Ticks a successful attempt goes on being recorded past its first success, the expert still acting (while
+    # the env still reports success): demonstrations of the states just beyond the goal, where a learned policy
+    # that reaches it later or higher than the expert arrives (tactile grasp: the hand above the lift the expert
+    # stops at). Counted inside max_episode_steps; 0 = stop at success.
+    record_after_success: int = 0
     # The expert's tunable parameters, as JSON, e.g. '{"slip_gain": 0.05}' for the tactile grasp's first expert
     # version; unknown names are an error. The parameters used (defaults included) go into meta/collection.json.
     expert_options: dict[str, float] | None = None
@@ -83,6 +88,8 @@ class CollectConfig:
             raise ValueError(f"--seed must be >= 0, got {self.seed}.")
         if self.max_episode_steps < 1:
             raise ValueError(f"--max_episode_steps must be >= 1, got {self.max_episode_steps}.")
+        if self.record_after_success < 0:
+            raise ValueError(f"--record_after_success must be >= 0 ticks, got {self.record_after_success}.")
         if self.max_attempts is None:
             self.max_attempts = 2 * self.num_episodes + 20
         if self.max_attempts < self.num_episodes:
@@ -105,6 +112,7 @@ class CollectConfig:
             "seed": self.seed,
             "perturbation": json.loads(json.dumps(asdict(self.perturbation))),
             "expert": self.expert,
+            "record_after_success": self.record_after_success,
         }
 
     @property
@@ -115,9 +123,13 @@ class CollectConfig:
         )
 
 
-def _run_attempt(args: tuple[str, str, int, int, Perturbation, dict]) -> EpisodeRecord:
-    task_name, obs_type, seed, max_steps, perturbation, expert = args
-    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation, expert)
+def _run_attempt(args: tuple[str, str, int, int, Perturbation, dict, int]) -> EpisodeRecord:
+    task_name, obs_type, seed, max_steps, perturbation, expert, after_success = args
+    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation, expert, after_success)
+
+
+def _attempt_args(cfg: CollectConfig, seed: int, expert: dict) -> tuple:
+    return (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert, cfg.record_after_success)
 
 
 def attempts_in_seed_order(cfg: CollectConfig):
@@ -126,7 +138,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
     expert = cfg.expert
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt((cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert))
+            yield _run_attempt(_attempt_args(cfg, seed, expert))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -135,8 +147,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                args = (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert)
-                pending.append(pool.apply_async(_run_attempt, (args,)))
+                pending.append(pool.apply_async(_run_attempt, (_attempt_args(cfg, seed, expert),)))
 
         for _ in range(2 * cfg.num_workers):
             submit()

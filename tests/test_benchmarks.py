@@ -290,6 +290,14 @@ def test_a_finished_collection_is_reused_only_if_made_the_same_way(tmp_path, mon
     flags = [*spec.collect_args, f"--num_episodes={tier.episodes}", "--seed=0", f"--root={tmp_path / 'data'}"]
     _write_collection_record(flags, tmp_path / "data")
     benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")  # reused
+    record = json.loads((tmp_path / "data" / "meta" / "collection.json").read_text())
+    del record["record_after_success"]  # made before the option existed: it stopped at success
+    (tmp_path / "data" / "meta" / "collection.json").write_text(json.dumps(record))
+    benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")  # reused
+    with pytest.raises(ValueError, match=r"record_after_success: recorded 0, asked 20"):
+        benchmark_runner.collect(
+            [*spec.collect_args, "--record_after_success=20"], tier, tmp_path / "data", tmp_path / "c.log"
+        )
 
     _write_collection_record(flags, tmp_path / "data", expert={"slip_gain": 0.05})  # the first expert version
     with pytest.raises(ValueError, match=r"expert: recorded \{'slip_gain': 0.05\}, asked \{'slip_gain': 0.3\}"):

@@ -137,8 +137,47 @@ def test_too_many_failures_leave_nothing_behind(tmp_path):
             "not options of the tactile_grasp expert",
         ),
         (["--task=tactile_grasp", "--root=/tmp/x", '--expert_options={"slip_gain": 0}'], "slip_gain must be > 0"),
+        (["--root=/tmp/x", "--record_after_success=-1"], "--record_after_success must be >= 0 ticks, got -1"),
     ],
 )
 def test_bad_arguments_are_clear(args, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         parse_args(args)
+
+
+class _ScriptedEnv:
+    """An env whose success per tick is scripted: what record_expert_episode keeps past the first success."""
+
+    def __init__(self, success_per_tick):
+        self.success_per_tick, self.t = success_per_tick, 0
+
+    def reset(self, seed):
+        self.t = 0
+        return {"t": 0}, {}
+
+    def step(self, action):
+        success = self.success_per_tick[self.t]
+        self.t += 1
+        return {"t": self.t}, 0.0, success, self.t == len(self.success_per_tick), {"is_success": success}
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize(
+    ("after", "expected_ticks"),
+    [(0, [0, 1, 2]), (2, [0, 1, 2, 3, 4]), (5, [0, 1, 2, 3, 4])],  # success from tick 2, lost at tick 5
+)
+def test_recording_goes_on_past_success_only_while_it_lasts(after, expected_ticks):
+    from lerobot_tdp.envs.tasks import record_expert_episode
+
+    env = _ScriptedEnv([False, False, True, True, True, False, True, True])
+    record = record_expert_episode(env, lambda: np.zeros(2), lambda obs: {"t": obs["t"]}, 0, 8, None, after)
+    assert record.success and [f["t"] for f in record.frames] == expected_ticks
+
+
+def test_a_failed_attempt_is_not_recorded_on():
+    from lerobot_tdp.envs.tasks import record_expert_episode
+
+    record = record_expert_episode(_ScriptedEnv([False] * 4), lambda: np.zeros(2), lambda o: o, 0, 4, None, 10)
+    assert not record.success and record.length == 4

@@ -222,6 +222,17 @@ def test_collected_dataset_round_trips(tmp_path):
     np.testing.assert_allclose(np.stack(replayed), tactile, atol=1e-5)
 
 
+def test_recording_past_success_shows_the_expert_lifting_on():
+    task = TactileGraspTask()
+    stop = task.run_expert_episode("state", 0)
+    on = task.run_expert_episode("state", 0, ticks_after_success=20)
+    assert stop.success and on.success and on.length == stop.length + 20
+    for a, b in zip(stop.frames, on.frames[: stop.length], strict=True):  # the same episode up to success
+        np.testing.assert_array_equal(a["observation.state"], b["observation.state"])
+    hand_z = np.array([f["observation.state"][2] for f in on.frames])
+    assert hand_z[-1] > hand_z[stop.length - 1] + 0.008  # lifted on towards the expert's target height
+
+
 @pytest.mark.e2e
 def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     from lerobot_tdp.collect import collect, parse_args

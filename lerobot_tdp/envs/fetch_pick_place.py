@@ -189,6 +189,7 @@ class FetchPickPlaceTask(Task):
         max_steps: int = MAX_EPISODE_STEPS,
         perturbation: Perturbation | None = None,
         expert_options: dict[str, float] | None = None,
+        ticks_after_success: int = 0,
     ) -> EpisodeRecord:
         """Run the scripted expert from ``reset(seed=seed)`` until success or ``max_steps`` steps."""
         self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
@@ -211,6 +212,7 @@ class FetchPickPlaceTask(Task):
             seed,
             max_steps,
             perturb,
+            ticks_after_success,
         )
 
 

@@ -64,6 +64,7 @@ class PushTTask(Task):
         max_steps: int = MAX_EPISODE_STEPS,
         perturbation: Perturbation | None = None,
         expert_options: dict[str, float] | None = None,
+        ticks_after_success: int = 0,
     ) -> EpisodeRecord:
         """Run the expert from ``env.reset(seed=seed)`` until success or ``max_steps`` steps."""
         self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
@@ -77,7 +78,7 @@ class PushTTask(Task):
         )
         # float32 actions: exactly what is recorded is what is executed (unless perturbed)
         return record_expert_episode(
-            env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps, perturb
+            env, lambda: expert.act(env.unwrapped), observation_to_frame, seed, max_steps, perturb, ticks_after_success
         )
 
 

@@ -122,6 +122,7 @@ class ShadowHandTouchTask(Task):
         max_steps: int = MAX_EPISODE_STEPS,
         perturbation: Perturbation | None = None,
         expert_options: dict[str, float] | None = None,
+        ticks_after_success: int = 0,
     ) -> EpisodeRecord:
         self.expert_parameters(expert_options)  # no tunable parameters: any option is an error
         self.check_obs_type(obs_type)
@@ -138,4 +139,5 @@ class ShadowHandTouchTask(Task):
             },
             seed,
             max_steps,
+            ticks_after_success=ticks_after_success,
         )

@@ -515,6 +515,7 @@ class TactileGraspTask(Task):
         max_steps: int = MAX_EPISODE_STEPS,
         perturbation=None,
         expert_options: dict[str, float] | None = None,
+        ticks_after_success: int = 0,
     ):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
@@ -529,7 +530,9 @@ class TactileGraspTask(Task):
             if perturbation and perturbation.enabled
             else None
         )
-        return record_expert_episode(env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb)
+        return record_expert_episode(
+            env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb, ticks_after_success
+        )
 
 
 PERTURB_HAND_M = np.array([0.003, 0.003, 0.002])  # std of a burst's hand-target offset at scale 1

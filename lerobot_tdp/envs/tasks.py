@@ -110,16 +110,25 @@ class Task:
         max_steps: int,
         perturbation: Perturbation | None = None,
         expert_options: dict[str, float] | None = None,
+        ticks_after_success: int = 0,
     ) -> EpisodeRecord:
         raise NotImplementedError
 
 
 def record_expert_episode(
-    env, act, to_frame, seed: int, max_steps: int, perturb: PerturbationBursts | None = None
+    env,
+    act,
+    to_frame,
+    seed: int,
+    max_steps: int,
+    perturb: PerturbationBursts | None = None,
+    ticks_after_success: int = 0,
 ) -> EpisodeRecord:
     """Run ``act()`` (the expert's next action) on ``env`` from ``reset(seed=seed)`` until termination or
     ``max_steps``, recording ``to_frame(obs)`` plus the expert's action of every tick; ``perturb`` (optional)
-    turns that action into the one executed. Closes ``env``."""
+    turns that action into the one executed. With ``ticks_after_success`` > 0 a successful episode goes on being
+    recorded for up to that many ticks past its first success (``max_steps`` included), for as long as the env
+    still reports success; the tick that loses it is not kept. Closes ``env``."""
     obs, _ = env.reset(seed=seed)
     frames, success = [], False
     for _ in range(max_steps):
@@ -129,6 +138,16 @@ def record_expert_episode(
         success = bool(info["is_success"])
         if terminated or truncated:
             break
+    if success:
+        for _ in range(min(ticks_after_success, max_steps - len(frames))):
+            action = act()
+            frame = {**to_frame(obs), "action": action}
+            obs, _, _, truncated, info = env.step(perturb(action) if perturb is not None else action)
+            if not info["is_success"]:
+                break
+            frames.append(frame)
+            if truncated:
+                break
     env.close()
     return EpisodeRecord(
         seed=seed,
