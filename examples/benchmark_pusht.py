@@ -151,6 +151,8 @@ COMPARISONS = [
     ("tdp_warm_start", "diffusion_ddpm100", "disturbed"),
     ("tdp_open_loop_stream", "tdp", "disturbed"),
     # boundary inits against the paper's (DDIM-2 from noise) on the same weights
+    ("tdp_warm_start", "tdp", "clean"),
+    ("tdp_warm_start", "tdp", "disturbed"),
     ("tdp_warm_start_0.25", "tdp", "clean"),
     ("tdp_warm_start_0.25", "tdp", "disturbed"),
     ("tdp_ddpm2", "tdp", "clean"),
