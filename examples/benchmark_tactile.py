@@ -31,7 +31,8 @@ collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation
 the hand's velocity (against copycat); ``tdp_k10`` and ``tdp_sigma0.3`` retrain ``tdp`` with a stronger tube
 contraction or a wider tube, and ``tdp_ws*`` / ``tdp_n4`` / ``tdp_n6`` / ``tdp_stream_only`` evaluate ``tdp``'s
 checkpoint with other boundary inits or boundary spacing (README, tactile step 15: none beat ``tdp``);
-``tdp_past_success`` trains ``tdp``'s configuration on the same seeds recorded 20 ticks past success.
+``tdp_past_success`` trains ``tdp``'s configuration on the same seeds recorded 20 ticks past success, ``tdp_easing``
+on the same seeds demonstrated by an expert that eases a held squeeze while nothing slips.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -84,6 +85,11 @@ EXPERT_V0 = ['--expert_options={"slip_gain": 0.05}']
 # ~0.097 at success): most of `tdp`'s crushes come where a box slid down in the pads has taken the hand to the top
 # of the demonstrated range and the boundary init pulls the hand target back down (README, step 15).
 PAST_SUCCESS = ["--record_after_success=20"]
+# The same seeds with an expert that eases a held squeeze by 0.5 % a tick while the lifted box does not slip (99.5 %
+# clean / 100 % disturbed on validation seeds 50000-50199, as the default expert): most of `tdp`'s crushes are a
+# squeeze above the expert's that creeps up while nothing slips, and the default expert never lowers a squeeze, so
+# no demonstration shows one being eased (README, step 16).
+EASING = ['--expert_options={"ease_rate": 0.005}']
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -121,6 +127,7 @@ RUNS = {
     "tdp_recovery_hand_only": Run("tdp", TDP_BEST, dataset="recovery_hand"),
     "tdp_expert_v0": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="expert_v0"),
     "tdp_past_success": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="past_success"),
+    "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -148,6 +155,7 @@ VARIANTS = {
     "tdp_hand_motion": Variant("tdp_hand_motion", WARM_START),
     "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
+    "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -187,6 +195,7 @@ STEP_15_PAIRS = [
     ("tdp_n6", "tdp"),
     ("tdp_stream_only", "tdp"),
     ("tdp_past_success", "tdp"),
+    ("tdp_easing", "tdp"),
 ]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
@@ -273,6 +282,7 @@ SPEC = BenchmarkSpec(
         "recovery_hand": RECOVERY_HAND,
         "expert_v0": EXPERT_V0,
         "past_success": PAST_SUCCESS,
+        "easing": EASING,
     },
     train_common=matched_train_args,
     episode_metrics=crushed_episodes,

@@ -309,12 +309,15 @@ def check_collection(collect_flags: list[str], root: Path) -> None:
     """Raise if the finished collection in ``root`` was not made with ``collect_flags``' task, observation type,
     seed, episode count, perturbation and expert parameters (defaults included: a changed expert default counts)."""
     from .collect import parse_args
+    from .envs.tasks import get_task
 
     cfg = parse_args(collect_flags)
     recorded = json.loads((root / "meta" / "collection.json").read_text())
     wanted = {**cfg.settings(), "episodes": cfg.num_episodes}
     saved = sum(e["saved"] for e in recorded.get("episodes", []))
     have = {k: recorded.get(k, SETTINGS_ADDED_LATER.get(k)) for k in wanted} | {"episodes": saved}
+    if isinstance(have.get("expert"), dict):  # expert parameters added later: their defaults keep the old behaviour
+        have["expert"] = {**get_task(cfg.task).expert_defaults, **have["expert"]}
     differ = {k: (have[k], wanted[k]) for k in wanted if have[k] != wanted[k]}
     if differ:
         detail = "; ".join(f"{k}: recorded {a!r}, asked {b!r}" for k, (a, b) in differ.items())

@@ -292,6 +292,7 @@ def test_a_finished_collection_is_reused_only_if_made_the_same_way(tmp_path, mon
     benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")  # reused
     record = json.loads((tmp_path / "data" / "meta" / "collection.json").read_text())
     del record["record_after_success"]  # made before the option existed: it stopped at success
+    del record["expert"]["ease_rate"]  # ... and before the expert could ease its squeeze
     (tmp_path / "data" / "meta" / "collection.json").write_text(json.dumps(record))
     benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")  # reused
     with pytest.raises(ValueError, match=r"record_after_success: recorded 0, asked 20"):
@@ -300,7 +301,9 @@ def test_a_finished_collection_is_reused_only_if_made_the_same_way(tmp_path, mon
         )
 
     _write_collection_record(flags, tmp_path / "data", expert={"slip_gain": 0.05})  # the first expert version
-    with pytest.raises(ValueError, match=r"expert: recorded \{'slip_gain': 0.05\}, asked \{'slip_gain': 0.3\}"):
+    with pytest.raises(
+        ValueError, match=r"expert: recorded \{'slip_gain': 0.05, 'ease_rate': 0.0\}, asked \{'slip_gain': 0.3,"
+    ):
         benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")
     _write_collection_record(flags, tmp_path / "data", episodes=[{"saved": True}])
     with pytest.raises(ValueError, match=f"episodes: recorded 1, asked {tier.episodes}\\); delete it"):

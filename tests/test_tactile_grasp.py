@@ -142,6 +142,25 @@ def test_expert_succeeds_and_blind_fixed_forces_mostly_fail(action_mode):
         assert sum(blind) <= 6, f"fixed {force} N succeeded on {sum(blind)}/12"
 
 
+def test_an_easing_expert_lowers_a_held_squeeze_without_slip_and_still_lifts():
+    env = TactileGraspEnv()
+    for seed in range(4):
+        env.reset(seed=seed)
+        expert = TactileGraspExpert(ease_rate=0.005)
+        expert.reset(seed)
+        eased = 0
+        for _ in range(300):
+            action = expert.act(env)
+            lifted_without_slip = env.lift >= 0.002 and env.slip_speed() < 0.5
+            eased += lifted_without_slip and action[3] < 0  # rate mode: a negative squeeze rate
+            _, _, terminated, _, info = env.step(action)
+            if terminated:
+                break
+        assert info["is_success"] and eased >= 10, (seed, eased)
+    with pytest.raises(ValueError, match="ease_rate must be in"):
+        TactileGraspExpert(ease_rate=1.0)
+
+
 def test_the_expert_finds_the_squeeze_before_its_pads_slide_off_a_resting_box():
     """The first expert version (slip gain 0.05) squeezed up so slowly that its pads slid up heavy boxes and it went
     back down to re-grasp them; at the default gain it lifts the same boxes without a re-grasp, sooner."""
@@ -199,7 +218,8 @@ def test_collected_dataset_round_trips(tmp_path):
     )
     log = json.loads((root / "meta" / "collection.json").read_text())
     assert log["task"] == "tactile_grasp" and all(e["success"] for e in log["episodes"])
-    assert log["expert"] == {"slip_gain": TactileGraspExpert().slip_gain}  # what made the data, defaults included
+    expert = TactileGraspExpert()
+    assert log["expert"] == {"slip_gain": expert.slip_gain, "ease_rate": expert.ease_rate}  # defaults included
     ds = LeRobotDataset("local/tactile_grasp_image", root=root)
     assert ds.num_episodes == 2
     frame = ds[0]

@@ -465,7 +465,9 @@ class TactileGraspTask(Task):
     fps = FPS
     description = TASK_DESCRIPTION
     obs_types = tuple(COLLECT_OBS_TYPES)
-    expert_defaults = {"slip_gain": SLIP_GAIN}
+    # A parameter added later must default to the behaviour before it: collections that do not record it are
+    # read as made with its default.
+    expert_defaults = {"slip_gain": SLIP_GAIN, "ease_rate": 0.0}
 
     def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
         self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode

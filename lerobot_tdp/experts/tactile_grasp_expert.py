@@ -92,10 +92,19 @@ class _GraspMotion:
 
 
 class TactileGraspExpert(_GraspMotion):
-    def __init__(self, slip_gain: float = SLIP_GAIN, noise_std: float = 0.0):
+    """``ease_rate`` > 0: while the lifted box does not slip, the held squeeze is lowered by that fraction a tick
+    (down to the touch force) until the pads slip again, so the squeeze hunts the force that just holds the box
+    and the demonstrations show a squeeze above it being eased; 0 (the default) never lowers a held squeeze."""
+
+    def __init__(self, slip_gain: float = SLIP_GAIN, ease_rate: float = 0.0, noise_std: float = 0.0):
         if not slip_gain > 0:
             raise ValueError(f"slip_gain must be > 0 (squeeze increase per tick per cm/s of slip), got {slip_gain}.")
+        if not 0 <= ease_rate < 1:
+            raise ValueError(
+                f"ease_rate must be in [0, 1) (squeeze fraction eased a tick without slip), got {ease_rate}."
+            )
         self.slip_gain = float(slip_gain)
+        self.ease_rate = float(ease_rate)
         super().__init__(noise_std)
 
     def reset(self, seed: int | None = None):
@@ -107,9 +116,12 @@ class TactileGraspExpert(_GraspMotion):
 
     def lifting_force(self, env) -> tuple[float, float]:
         slip = env.slip_speed()
-        self.force = min(
-            self.force * (1.0 + min(MAX_SQUEEZE_STEP, self.slip_gain * max(0.0, slip - SLIP_DEADBAND))), 20.0
-        )
+        if slip < SLIP_DEADBAND and env.lift >= ON_TABLE:
+            self.force = max(TOUCH_FORCE, self.force * (1.0 - self.ease_rate))
+        else:
+            self.force = min(
+                self.force * (1.0 + min(MAX_SQUEEZE_STEP, self.slip_gain * max(0.0, slip - SLIP_DEADBAND))), 20.0
+            )
         return self.force, float(np.clip(1.0 - slip / SLIP_STOP, 0.0, 1.0))
 
 
