@@ -88,7 +88,8 @@ PAST_SUCCESS = ["--record_after_success=20"]
 # The same seeds with an expert that eases a held squeeze by 0.5 % a tick while the lifted box does not slip (99.5 %
 # clean / 100 % disturbed on validation seeds 50000-50199, as the default expert): most of `tdp`'s crushes are a
 # squeeze above the expert's that creeps up while nothing slips, and the default expert never lowers a squeeze, so
-# no demonstration shows one being eased (README, step 16).
+# no demonstration shows one being eased (README, step 16: crushes 4 / 3 % on validation seeds, but boxes dropped under
+# the pull, 85 % disturbed).
 EASING = ['--expert_options={"ease_rate": 0.005}']
 
 TIERS = {
