@@ -82,8 +82,8 @@ RECOVERY_HAND = ["--perturb_scale=2.0", "--perturb_dims=[2]"]
 # what every tactile result before step 14 trained on (`tdp_expert_v0`).
 EXPERT_V0 = ['--expert_options={"slip_gain": 0.05}']
 # The same seeds recorded 20 ticks past success, the expert lifting on to its target height (0.109 m instead of
-# ~0.097 at success): most of `tdp`'s crushes come where a box slid down in the pads has taken the hand to the top
-# of the demonstrated range and the boundary init pulls the hand target back down (README, step 15).
+# ~0.097 at success), aimed at crushes after a boundary init with the hand at the top of the demonstrated range, a
+# pattern that re-tracing with fresh noise per episode showed to be an artefact (README, step 16: not better).
 PAST_SUCCESS = ["--record_after_success=20"]
 # The same seeds with an expert that eases a held squeeze by 0.5 % a tick while the lifted box does not slip (99.5 %
 # clean / 100 % disturbed on validation seeds 50000-50199, as the default expert): most of `tdp`'s crushes are a
