@@ -3,6 +3,8 @@ through the real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file
 
     python examples/benchmark_pusht.py --tier=cpu            # state Push-T, 6k steps, 50 seeds (~70 min, 2 cores)
     python examples/benchmark_pusht.py --tier=cpu_long       # 12k steps, curves at 3k / 6k, 200 seeds (resumable)
+    python examples/benchmark_pusht.py --tier=cpu_long --policies=tdp,tdp_ddim10   # ... or one policy per session,
+    python examples/benchmark_pusht.py --tier=cpu_long --policies=diffusion,diffusion_n4,diffusion_ddpm100  # merged
     python examples/benchmark_pusht.py --obs=image --tier=cpu  # image Push-T (96×96, one ResNet-18 per camera)
     python examples/benchmark_pusht.py --tier=gpu            # paper widths, sized for ~10 min on one H100-class GPU
     python examples/benchmark_pusht.py --tier=smoke          # a minute; what the test suite runs

@@ -32,7 +32,8 @@ the hand's velocity (against copycat); ``tdp_k10`` and ``tdp_sigma0.3`` retrain 
 contraction or a wider tube, and ``tdp_ws*`` / ``tdp_n4`` / ``tdp_n6`` / ``tdp_stream_only`` evaluate ``tdp``'s
 checkpoint with other boundary inits or boundary spacing (README, tactile step 15: none beat ``tdp``);
 ``tdp_past_success`` trains ``tdp``'s configuration on the same seeds recorded 20 ticks past success, ``tdp_easing``
-on the same seeds demonstrated by an expert that eases a held squeeze while nothing slips.
+on the same seeds demonstrated by an expert that eases a held squeeze while nothing slips (``tdp_easing0.002``: more
+gently).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -91,6 +92,9 @@ PAST_SUCCESS = ["--record_after_success=20"]
 # no demonstration shows one being eased (README, step 16: crushes 4 / 3 % on validation seeds, but boxes dropped under
 # the pull, 85 % disturbed).
 EASING = ['--expert_options={"ease_rate": 0.005}']
+# ... and eased 2.5 times more gently (0.2 % a tick), so that the squeeze still sits above the force that just holds
+# the box when the pull comes (README, step 17).
+EASING_GENTLE = ['--expert_options={"ease_rate": 0.002}']
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -129,6 +133,7 @@ RUNS = {
     "tdp_expert_v0": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="expert_v0"),
     "tdp_past_success": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="past_success"),
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
+    "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -157,6 +162,7 @@ VARIANTS = {
     "tdp_expert_v0": Variant("tdp_expert_v0", WARM_START),
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
     "tdp_easing": Variant("tdp_easing", WARM_START),
+    "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -197,6 +203,8 @@ STEP_15_PAIRS = [
     ("tdp_stream_only", "tdp"),
     ("tdp_past_success", "tdp"),
     ("tdp_easing", "tdp"),
+    ("tdp_easing0.002", "tdp"),
+    ("tdp_easing0.002", "tdp_easing"),
 ]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
@@ -284,6 +292,7 @@ SPEC = BenchmarkSpec(
         "expert_v0": EXPERT_V0,
         "past_success": PAST_SUCCESS,
         "easing": EASING,
+        "easing0.002": EASING_GENTLE,
     },
     train_common=matched_train_args,
     episode_metrics=crushed_episodes,

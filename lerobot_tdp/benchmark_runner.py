@@ -386,6 +386,8 @@ def run_benchmark(
     started = time.time()
     collection, datasets = prepare_datasets(spec, tier, work, variants)
     print(f"[{time.time() - started:6.0f}s] data ready: {collection['attempts']} attempts", flush=True)
+    dataset, budget = dataset_summary(spec, collection, datasets), budget_summary(tier, seed, seeds)
+    check_mergeable(results_path, dataset, budget)  # before hours of training, not after
 
     runs = {}
     for name in sorted({spec.variants[v].run for v in variants}):
@@ -442,16 +444,10 @@ def run_benchmark(
 
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
-        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores" + (", CUDA" if tier.device == "cuda" else ""),
+        "machine": machine_summary(tier),
         "date": time.strftime("%Y-%m-%d"),
-        "dataset": dataset_summary(spec, collection, datasets),
-        "budget": {
-            **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
-            "widths": list(tier.widths),
-            "eval_seed": seed,
-            "seed_range": seeds,
-            "wall_min": (time.time() - started) / 60,
-        },
+        "dataset": dataset,
+        "budget": {**budget, "wall_min": (time.time() - started) / 60},
         "policies": policies,
     }
     if curves:
@@ -464,22 +460,62 @@ def run_benchmark(
     return results
 
 
+def machine_summary(tier: Tier) -> str:
+    """Architecture, CPU model and core count (a results file's throughput and latency belong to its machine; on
+    another CPU, MuJoCo's floating point can also make a recollection differ by a few frames)."""
+    model = ""
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        model = next(
+            (ln.split(":", 1)[1].strip() for ln in cpuinfo.read_text().splitlines() if ln.startswith("model name")), ""
+        )
+    parts = [platform.machine(), model or platform.processor(), f"{os.cpu_count()} CPU cores"]
+    return ", ".join(p for p in parts if p) + (", CUDA" if tier.device == "cuda" else "")
+
+
+def budget_summary(tier: Tier, seed: int, seeds: str) -> dict:
+    return {
+        **{k: v for k, v in asdict(tier).items() if k != "latency_ticks"},
+        "widths": list(tier.widths),
+        "eval_seed": seed,
+        "seed_range": seeds,
+    }
+
+
+def _setting(results: dict) -> dict:
+    """What must match for two runs' policies to share one results file: the demonstrations and the budget."""
+    demos = {k: v for k, v in results.get("dataset", {}).items() if k != "extra_collections"}
+    budget = {k: v for k, v in results.get("budget", {}).items() if k != "wall_min"}
+    return json.loads(json.dumps({"dataset": demos, "budget": budget}))  # as in the file: tuples become lists
+
+
+def check_mergeable(path: Path, dataset: dict, budget: dict) -> None:
+    """Raise, naming each differing field, if the results file at ``path`` was made on other data, budget or seeds:
+    its policies cannot share a table with this run's, and replacing it would lose them."""
+    if not path.exists():
+        return
+    have, want = _setting(json.loads(path.read_text())), _setting({"dataset": dataset, "budget": budget})
+    differ = [
+        f"{part}.{key}: {have[part].get(key)!r} in the file, {want[part].get(key)!r} now"
+        for part in ("dataset", "budget")
+        for key in sorted(set(have[part]) | set(want[part]))
+        if have[part].get(key) != want[part].get(key)
+    ]
+    if differ:
+        raise ValueError(
+            f"{path} was made with other data, budget or seeds ({'; '.join(differ)}), so this run's policies "
+            "cannot join its table. Pass --results=NEW.json to write them elsewhere, or delete the file to replace it."
+        )
+
+
 def merge_with_previous(results: dict, path: Path) -> dict:
     """``results`` plus the policies (and curves) of the results file already at ``path`` that this run did not
-    evaluate, when that file was made on the same data, budget and seeds: a run of a few ``--policies`` adds to
-    the table instead of replacing it. A file made otherwise is replaced (and says so)."""
+    evaluate: a run of a few ``--policies`` adds to the table instead of replacing it. A file made on other data,
+    budget or seeds is an error (``check_mergeable``), never overwritten."""
     if not path.exists():
         return results
+    check_mergeable(path, results["dataset"], results["budget"])
     previous = json.loads(path.read_text())
-
-    def same_setting(r: dict) -> str:
-        demos = {k: v for k, v in r.get("dataset", {}).items() if k != "extra_collections"}
-        budget = {k: v for k, v in r.get("budget", {}).items() if k != "wall_min"}
-        return json.dumps([demos, budget], sort_keys=True)  # as JSON: a tuple here is a list in the file
-
-    if same_setting(previous) != same_setting(results):
-        print(f"replacing {path}: it was made with other data, budget or seeds", flush=True)
-        return results
     kept = {k: v for k, v in previous["policies"].items() if k not in results["policies"]}
     if not kept:
         return results

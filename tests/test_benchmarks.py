@@ -352,8 +352,28 @@ def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(
     merged = merge_with_previous(results(["tdp", "tdp_ddim2"], command="second"), path)
     assert sorted(merged["policies"]) == ["diffusion", "tdp", "tdp_ddim2"]
     assert merged["policies"]["tdp"] == {"clean": "tdp"} and merged["earlier_commands"] == ["first"]
-    other_budget = merge_with_previous(results(["tdp_ddim2"], steps=12000), path)
-    assert sorted(other_budget["policies"]) == ["tdp_ddim2"]  # made otherwise: replaced, not mixed
+    before = path.read_text()
+    with pytest.raises(ValueError, match=r"budget\.steps: 4000 in the file, 12000 now.*--results=NEW\.json"):
+        merge_with_previous(results(["tdp_ddim2"], steps=12000), path)  # made otherwise: neither mixed nor replaced
+    assert path.read_text() == before
+
+
+def test_a_results_file_made_on_other_data_stops_the_run_before_training(tmp_path, monkeypatch):
+    """A recollection on another machine can differ by a few frames (MuJoCo's floating point): the run must stop
+    before hours of training, naming the field, not overwrite the committed table at the end."""
+    from lerobot_tdp import benchmark_runner
+
+    monkeypatch.setattr(
+        benchmark_runner, "prepare_datasets", lambda *a: ({"attempts": 3, "episodes": []}, {"demos": tmp_path})
+    )
+    monkeypatch.setattr(benchmark_runner, "dataset_summary", lambda *a: {"episodes": 3, "frames": 101})
+    monkeypatch.setattr(benchmark_runner, "train", lambda *a: pytest.fail("trained before checking the results file"))
+    spec = _load_example("benchmark_pusht").make_spec("state")
+    budget = benchmark_runner.budget_summary(spec.tiers["smoke"], benchmark_runner.SEEDS["evaluation"], "evaluation")
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"dataset": {"episodes": 3, "frames": 100}, "budget": {**budget, "wall_min": 9.0}}))
+    with pytest.raises(ValueError, match=r"dataset\.frames: 100 in the file, 101 now"):
+        benchmark_runner.run_benchmark(spec, "smoke", tmp_path, path, ["tdp"])
 
 
 def test_crushes_are_read_against_the_crush_force_of_the_evaluated_condition(tmp_path):
