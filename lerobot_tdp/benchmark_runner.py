@@ -424,6 +424,7 @@ def run_benchmark(
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
+        entry["machine"], entry["software"] = machine_summary(tier), software_versions()
         policies[name] = entry
         if tier.curve_steps and curves_wanted:
             curves[name] = []
@@ -445,6 +446,7 @@ def run_benchmark(
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
         "machine": machine_summary(tier),
+        "software": software_versions(),  # also in each policy entry: a merged file's entries can come from elsewhere
         "date": time.strftime("%Y-%m-%d"),
         "dataset": dataset,
         "budget": {**budget, "wall_min": (time.time() - started) / 60},
@@ -471,6 +473,19 @@ def machine_summary(tier: Tier) -> str:
         )
     parts = [platform.machine(), model or platform.processor(), f"{os.cpu_count()} CPU cores"]
     return ", ".join(p for p in parts if p) + (", CUDA" if tier.device == "cuda" else "")
+
+
+def software_versions() -> dict[str, str]:
+    """The versions a results file's numbers depend on (a retraining elsewhere can differ: README, tactile step 17)."""
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for name in ("lerobot_policy_tdp", "lerobot", "torch", "diffusers", "numpy", "mujoco", "gym-pusht", "pymunk"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
 
 
 def budget_summary(tier: Tier, seed: int, seeds: str) -> dict:

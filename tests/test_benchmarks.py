@@ -606,6 +606,10 @@ def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tm
         + [("tdp", c, "003000", 1) for c in ("clean", "disturbed")]
     )
     assert [p["step"] for p in results["curves"]["tdp"]] == [3000, 6000]
+    from importlib.metadata import version
+
+    assert results["software"]["lerobot"] == version("lerobot") and results["software"]["torch"] == version("torch")
+    assert results["policies"]["tdp"]["software"] == results["software"]  # kept with the entry when merged later
     assert results["curves"]["tdp"][0]["train_wall_min"] == 1.0
 
     evaluated.clear()
