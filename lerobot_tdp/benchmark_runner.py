@@ -388,6 +388,7 @@ def run_benchmark(
     print(f"[{time.time() - started:6.0f}s] data ready: {collection['attempts']} attempts", flush=True)
     dataset, budget = dataset_summary(spec, collection, datasets), budget_summary(tier, seed, seeds)
     check_mergeable(results_path, dataset, budget)  # before hours of training, not after
+    machine, software = machine_summary(tier), software_versions()
 
     runs = {}
     for name in sorted({spec.variants[v].run for v in variants}):
@@ -424,7 +425,7 @@ def run_benchmark(
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
-        entry["machine"], entry["software"] = machine_summary(tier), software_versions()
+        entry["machine"], entry["software"] = machine, software
         policies[name] = entry
         if tier.curve_steps and curves_wanted:
             curves[name] = []
@@ -445,8 +446,8 @@ def run_benchmark(
 
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
-        "machine": machine_summary(tier),
-        "software": software_versions(),  # also in each policy entry: a merged file's entries can come from elsewhere
+        "machine": machine,
+        "software": software,  # also in each policy entry: a merged file's entries can come from elsewhere
         "date": time.strftime("%Y-%m-%d"),
         "dataset": dataset,
         "budget": {**budget, "wall_min": (time.time() - started) / 60},
