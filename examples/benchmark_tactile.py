@@ -114,6 +114,7 @@ TIERS = {
 }
 # Wider training tubes than the default σ0 = 0.1, chosen on validation seeds (README, tactile step 15)
 SIGMA0S = (0.2, 0.3)
+TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every other run trains with
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -135,6 +136,8 @@ RUNS = {
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
+    # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
+    **{f"tdp_seed{seed}": Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed in TRAIN_SEEDS},
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
     # further is where the field was never trained (streaming alone crushes 61 % of the boxes on validation seeds)
@@ -163,6 +166,7 @@ VARIANTS = {
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
+    **{f"tdp_seed{seed}": Variant(f"tdp_seed{seed}", WARM_START) for seed in TRAIN_SEEDS},
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -205,6 +209,7 @@ STEP_15_PAIRS = [
     ("tdp_easing", "tdp"),
     ("tdp_easing0.002", "tdp"),
     ("tdp_easing0.002", "tdp_easing"),
+    *[(f"tdp_seed{seed}", "tdp") for seed in TRAIN_SEEDS],
 ]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),

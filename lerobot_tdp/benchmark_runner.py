@@ -86,11 +86,13 @@ def smoke_tier(episode_length: int, **extra) -> Tier:
 
 @dataclass
 class Run:
-    """One ``lerobot-train`` run: the policy type, its own flags, and which dataset it trains on."""
+    """One ``lerobot-train`` run: the policy type, its own flags, which dataset it trains on, and its training seed
+    (weight init, batch order, noise): runs that differ only in ``seed`` measure the spread between trainings."""
 
     policy_type: str
     train_args: list[str] = field(default_factory=list)
     dataset: str = "demos"
+    seed: int = 1000
 
 
 @dataclass
@@ -154,7 +156,7 @@ def train_args(spec: BenchmarkSpec, run: Run, tier: Tier, data: Path, out: Path)
         f"--num_workers={tier.num_workers}",
         f"--save_freq={tier.save_every or tier.steps}",
         f"--log_freq={max(1, tier.steps // 40)}",
-        "--seed=1000",
+        f"--seed={run.seed}",
         f"--output_dir={out}",
     ]
     extra = spec.train_common(run, tier) if spec.train_common else []

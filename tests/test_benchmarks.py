@@ -197,6 +197,21 @@ def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_
     assert "--save_freq=3000" in train_args(spec, spec.runs["tdp"], long, tmp_path, tmp_path)
 
 
+def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_path):
+    from lerobot_tdp.benchmark_runner import train_args
+
+    bench = _load_example("benchmark_tactile")
+    spec, tier = bench.SPEC, bench.TIERS["cpu"]
+    base = train_args(spec, spec.runs["tdp"], tier, tmp_path, tmp_path)
+    assert "--seed=1000" in base
+    for seed in bench.TRAIN_SEEDS:
+        name = f"tdp_seed{seed}"
+        args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
+        assert [a for a in args if a not in base] == [f"--seed={seed}"]
+        assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants["tdp"].eval_args
+        assert (name, "tdp", "clean") in spec.comparisons and (name, "tdp", "disturbed") in spec.comparisons
+
+
 def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
     from lerobot_tdp.benchmark_runner import SEEDS, comparison_pool
 
