@@ -300,6 +300,7 @@ SPEC = BenchmarkSpec(
         "easing0.002": EASING_GENTLE,
     },
     train_common=matched_train_args,
+    replicas={"tdp": ["tdp", *[f"tdp_seed{seed}" for seed in TRAIN_SEEDS]]},
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -37,6 +37,7 @@ from .benchmarks import (
     comparisons_table,
     eval_scores,
     markdown_table,
+    replicas_table,
     run_cli,
     train_samples_per_s,
     write_results,
@@ -125,6 +126,9 @@ class BenchmarkSpec:
     # "pc_<metric>".
     episode_metrics: Callable[[Path, int, int, list[str]], dict[str, list]] | None = None
     train_common: Callable[[Run, Tier], list[str]] | None = None  # per-policy-type flags (e.g. DP's horizon)
+    # Recipes trained more than once: recipe → its variants that differ only in the run's training seed; the
+    # results' markdown shows each score's mean and range over the trainings evaluated (the spread between them).
+    replicas: dict[str, list[str]] = field(default_factory=dict)
     description: str = ""
 
 
@@ -460,6 +464,9 @@ def run_benchmark(
     results = merge_with_previous(results, results_path)
     pool, pairs = comparison_pool(spec, results, compare_with)
     comparisons = comparisons_table(pool, pairs)
+    spread = replicas_table(results, spec.replicas)
+    if spread:
+        comparisons += "\n\n" + spread
     write_results(results, results_path, extra_markdown=comparisons)
     print("\n" + markdown_table(results) + "\n\n" + comparisons + f"\n\nwrote {results_path}", flush=True)
     return results

@@ -270,6 +270,33 @@ def comparisons_table(results: dict, pairs: list[tuple[str, str, str]]) -> str:
     return "\n".join(lines)
 
 
+def replicas_table(results: dict, replicas: dict[str, list[str]]) -> str:
+    """Markdown rows of the spread between trainings: per recipe (its policies differ only in the training seed)
+    with at least two of them in ``results``, each score's mean and range over those trainings, per condition.
+    Empty when no recipe has two trainings in ``results``."""
+    metrics = [("pc_success", "success %"), ("avg_max_reward", "avg max reward"), ("pc_crushed", "crushed %")]
+    policies = results["policies"]
+    present = {recipe: [n for n in names if n in policies] for recipe, names in replicas.items()}
+    present = {recipe: names for recipe, names in present.items() if len(names) >= 2}
+    if not present:
+        return ""
+    first = next(iter(present.values()))[0]
+    shown = [(key, label) for key, label in metrics if key in policies[first]["clean"]]
+    lines = [
+        "| recipe (trainings) | condition | " + " | ".join(f"{label} mean (min … max)" for _, label in shown) + " |",
+        "|---|---|" + "---|" * len(shown),
+    ]
+    for recipe, names in present.items():
+        for condition in ("clean", "disturbed"):
+            cells = []
+            for key, _ in shown:
+                values = np.array([policies[n][condition][key] for n in names], dtype=float)  # (trainings,)
+                digits = 3 if key == "avg_max_reward" else 1
+                cells.append(f"{values.mean():.{digits}f} ({values.min():.{digits}f} … {values.max():.{digits}f})")
+            lines.append(f"| {recipe} ({', '.join(names)}) | {condition} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def train_samples_per_s(train_log: str) -> float:
     """Mean of the ``smp/s:`` figures lerobot-train logged (data loading included), first one skipped."""
     values = [float(v) for v in re.findall(r"smp/s:([0-9.]+)", train_log)]

@@ -210,6 +210,27 @@ def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_pa
         assert [a for a in args if a not in base] == [f"--seed={seed}"]
         assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants["tdp"].eval_args
         assert (name, "tdp", "clean") in spec.comparisons and (name, "tdp", "disturbed") in spec.comparisons
+        assert name in spec.replicas["tdp"]
+
+
+def test_spread_between_trainings_is_the_mean_and_range_over_the_replicas_present():
+    from lerobot_tdp.benchmarks import replicas_table
+
+    def entry(success, crushed):
+        return {
+            c: {"pc_success": success, "avg_max_reward": success / 100, "pc_crushed": crushed}
+            for c in ("clean", "disturbed")
+        }
+
+    results = {"policies": {"a": entry(84.0, 14.0), "a_seed1": entry(92.0, 8.0), "b": entry(50.0, 0.0)}}
+    table = replicas_table(results, {"a": ["a", "a_seed1", "a_seed2"], "b": ["b", "b_seed1"]})
+    rows = table.splitlines()
+    assert (
+        rows[0].startswith("| recipe (trainings) | condition | success % mean (min … max)") and "crushed %" in rows[0]
+    )
+    assert len(rows) == 4  # header, rule, recipe a clean + disturbed: b has one training only, a_seed2 is missing
+    assert rows[2] == "| a (a, a_seed1) | clean | 88.0 (84.0 … 92.0) | 0.880 (0.840 … 0.920) | 11.0 (8.0 … 14.0) |"
+    assert replicas_table(results, {"b": ["b", "b_seed1"]}) == ""
 
 
 def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
