@@ -135,9 +135,9 @@ RUNS = {
     "tdp_past_success": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="past_success"),
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
-    # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
     **{f"tdp_seed{seed}": Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed in TRAIN_SEEDS},
+    # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
     # further is where the field was never trained (streaming alone crushes 61 % of the boxes on validation seeds)
