@@ -33,7 +33,8 @@ contraction or a wider tube, and ``tdp_ws*`` / ``tdp_n4`` / ``tdp_n6`` / ``tdp_s
 checkpoint with other boundary inits or boundary spacing (README, tactile step 15: none beat ``tdp``);
 ``tdp_past_success`` trains ``tdp``'s configuration on the same seeds recorded 20 ticks past success, ``tdp_easing``
 on the same seeds demonstrated by an expert that eases a held squeeze while nothing slips (``tdp_easing0.002``: more
-gently).
+gently); ``tdp_seed1001`` and ``tdp_seed1002`` train ``tdp``'s recipe again with other training seeds (the spread
+between trainings, README step 18: the spec's ``replicas`` table).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
