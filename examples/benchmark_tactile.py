@@ -116,6 +116,7 @@ TIERS = {
 # Wider training tubes than the default σ0 = 0.1, chosen on validation seeds (README, tactile step 15)
 SIGMA0S = (0.2, 0.3)
 TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every other run trains with
+SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s recipe at those seeds
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -137,7 +138,7 @@ RUNS = {
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
     # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
-    **{f"tdp_seed{seed}": Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed in TRAIN_SEEDS},
+    **{name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed, name in SEED_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -167,7 +168,7 @@ VARIANTS = {
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
-    **{f"tdp_seed{seed}": Variant(f"tdp_seed{seed}", WARM_START) for seed in TRAIN_SEEDS},
+    **{name: Variant(name, WARM_START) for name in SEED_REPLICAS.values()},
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -210,7 +211,7 @@ STEP_15_PAIRS = [
     ("tdp_easing", "tdp"),
     ("tdp_easing0.002", "tdp"),
     ("tdp_easing0.002", "tdp_easing"),
-    *[(f"tdp_seed{seed}", "tdp") for seed in TRAIN_SEEDS],
+    *[(name, "tdp") for name in SEED_REPLICAS.values()],
 ]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
@@ -301,7 +302,7 @@ SPEC = BenchmarkSpec(
         "easing0.002": EASING_GENTLE,
     },
     train_common=matched_train_args,
-    replicas={"tdp": ["tdp", *[f"tdp_seed{seed}" for seed in TRAIN_SEEDS]]},
+    replicas={"tdp": ["tdp", *SEED_REPLICAS.values()]},
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -463,12 +463,10 @@ def run_benchmark(
         results["curves"] = curves
     results = merge_with_previous(results, results_path)
     pool, pairs = comparison_pool(spec, results, compare_with)
-    comparisons = comparisons_table(pool, pairs)
-    spread = replicas_table(results, spec.replicas)
-    if spread:
-        comparisons += "\n\n" + spread
-    write_results(results, results_path, extra_markdown=comparisons)
-    print("\n" + markdown_table(results) + "\n\n" + comparisons + f"\n\nwrote {results_path}", flush=True)
+    tables = [comparisons_table(pool, pairs), replicas_table(results, spec.replicas)]
+    extra = "\n\n".join(t for t in tables if t)
+    write_results(results, results_path, extra_markdown=extra)
+    print("\n" + markdown_table(results) + "\n\n" + extra + f"\n\nwrote {results_path}", flush=True)
     return results
 
 
