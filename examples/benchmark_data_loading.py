@@ -12,6 +12,7 @@ machine hits both; the figure to compare is the ratio.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import random
 import statistics
@@ -57,7 +58,7 @@ def main() -> None:
     for _ in range(args.rounds):
         indices = [rng.randrange(len(ds)) for _ in range(args.items)]
         for name, query in queries.items():
-            DatasetReader._query_hf_dataset = query
+            ds.reader._query_hf_dataset = functools.partial(query, ds.reader)
             times[name].append(ms_per_item(ds, indices))
 
     widths = {k: v["shape"] for k, v in info["features"].items() if k in deltas}

@@ -10,11 +10,14 @@ sixteen 2,304-float tactile vectors it then throws away. Upstream fixed it in Le
 The outputs are the same tensors (``tests/test_dataset_compat.py`` compares them key by key on windows that cross
 episode ends); only what is decoded on the way changes. It is installed when ``lerobot_tdp`` is imported (which
 LeRobot's CLIs do through the plugin loader), only where LeRobot lacks the fix (its ``DatasetReader`` has no
-``_column_view``), and ``LEROBOT_TDP_COLUMN_QUERIES=0`` leaves LeRobot's own query in place.
+``_column_view``), and ``LEROBOT_TDP_COLUMN_QUERIES=0`` leaves LeRobot's own query in place. ``lerobot-train``'s
+data workers are spawned processes that unpickle the dataset without importing the plugin, so each reader made
+while it is installed also carries the query as an attribute: unpickling it imports this module (and installs it).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 
@@ -22,6 +25,7 @@ import torch
 
 ENV_SWITCH = "LEROBOT_TDP_COLUMN_QUERIES"
 _ORIGINAL = "_lerobot_tdp_original_query_hf_dataset"
+_ORIGINAL_INIT = "_lerobot_tdp_original_init"
 
 
 def _relative_rows(reader, absolute: list[int]) -> list[int]:
@@ -56,6 +60,15 @@ def query_hf_dataset_by_column(reader, query_indices: dict[str, list[int]]) -> d
     return result
 
 
+def _init_carrying_column_query(reader, *args, **kwargs) -> None:
+    """LeRobot's ``DatasetReader.__init__``, then the column query as an instance attribute (it pickles by name,
+    so a spawned data worker that unpickles the reader imports this module and reads by column too)."""
+    from lerobot.datasets.dataset_reader import DatasetReader
+
+    DatasetReader.__dict__[_ORIGINAL_INIT](reader, *args, **kwargs)
+    reader._query_hf_dataset = functools.partial(query_hf_dataset_by_column, reader)
+
+
 def needs_column_queries() -> bool:
     """True where LeRobot's reader is 0.6.x's (a ``_query_hf_dataset`` and no ``_column_view`` of its own)."""
     try:
@@ -74,7 +87,9 @@ def install_column_queries() -> bool:
 
     if not hasattr(DatasetReader, _ORIGINAL):
         setattr(DatasetReader, _ORIGINAL, DatasetReader._query_hf_dataset)
+        setattr(DatasetReader, _ORIGINAL_INIT, DatasetReader.__init__)
         DatasetReader._query_hf_dataset = query_hf_dataset_by_column
+        DatasetReader.__init__ = _init_carrying_column_query
         logging.getLogger(__name__).debug(
             "lerobot_tdp: delta queries read one column each (%s=0 to turn off)", ENV_SWITCH
         )
@@ -88,4 +103,6 @@ def uninstall_column_queries() -> None:
     original = DatasetReader.__dict__.get(_ORIGINAL)
     if original is not None:
         DatasetReader._query_hf_dataset = original
+        DatasetReader.__init__ = DatasetReader.__dict__[_ORIGINAL_INIT]
         delattr(DatasetReader, _ORIGINAL)
+        delattr(DatasetReader, _ORIGINAL_INIT)

@@ -1,6 +1,10 @@
 """lerobot_tdp.dataset_compat: LeRobot 0.6.x's delta windows read through one-column views give the same tensors
 as LeRobot's own query, decode only the column they ask for, and can be turned off."""
 
+import pickle
+import subprocess
+import sys
+
 import pytest
 import torch
 from lerobot.datasets import LeRobotDataset
@@ -85,3 +89,22 @@ def test_switch_leaves_lerobots_query(monkeypatch, lerobot_query):
     monkeypatch.setenv(ENV_SWITCH, "0")
     assert not install_column_queries()
     assert DatasetReader._query_hf_dataset is lerobot_query
+
+
+def test_a_spawned_worker_that_unpickles_the_dataset_reads_by_column_too(tiny_image_dataset, tmp_path):
+    """lerobot-train's data workers are spawned: a fresh interpreter that unpickles the dataset, without importing
+    the plugin first, must still read by column (and get the same item)."""
+    ds = LeRobotDataset("local/tiny_pusht", root=tiny_image_dataset, delta_timestamps=DELTAS)
+    path = tmp_path / "dataset.pkl"
+    path.write_bytes(pickle.dumps(ds))
+    expected = ds[5]["action"]
+    worker = (
+        "import pickle, sys, torch\n"
+        f"ds = pickle.loads(open({str(path)!r}, 'rb').read())\n"
+        "from lerobot.datasets.dataset_reader import DatasetReader\n"
+        "print(ds.reader._query_hf_dataset.func.__qualname__, DatasetReader._query_hf_dataset.__qualname__)\n"
+        f"torch.save(ds[5]['action'], {str(tmp_path / 'action.pt')!r})\n"
+    )
+    out = subprocess.run([sys.executable, "-c", worker], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split()[-2:] == ["query_hf_dataset_by_column", "query_hf_dataset_by_column"], out.stdout
+    assert torch.equal(torch.load(tmp_path / "action.pt"), expected)
