@@ -88,6 +88,7 @@ def install_column_queries() -> bool:
     if not hasattr(DatasetReader, _ORIGINAL):
         setattr(DatasetReader, _ORIGINAL, DatasetReader._query_hf_dataset)
         setattr(DatasetReader, _ORIGINAL_INIT, DatasetReader.__init__)
+        # the class method serves readers in this process; the attribute __init__ sets travels to spawned workers
         DatasetReader._query_hf_dataset = query_hf_dataset_by_column
         DatasetReader.__init__ = _init_carrying_column_query
         logging.getLogger(__name__).debug(
@@ -97,7 +98,8 @@ def install_column_queries() -> bool:
 
 
 def uninstall_column_queries() -> None:
-    """Put LeRobot's own ``_query_hf_dataset`` back (tests compare the two)."""
+    """Put LeRobot's own ``_query_hf_dataset`` and ``__init__`` back (tests compare the two reads); readers made
+    while it was installed keep the column query they carry."""
     from lerobot.datasets.dataset_reader import DatasetReader
 
     original = DatasetReader.__dict__.get(_ORIGINAL)
