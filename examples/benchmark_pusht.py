@@ -10,6 +10,7 @@ through the real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file
     python examples/benchmark_pusht.py --tier=smoke          # a minute; what the test suite runs
     python examples/benchmark_pusht.py --seeds=validation --policies=...   # choose options on seeds 50000+
     python examples/benchmark_pusht.py --tier=cpu_long --seeds=validation --curves=false --policies=...
+    python examples/benchmark_pusht.py --tier=cpu_long --curves=diffusion --policies=diffusion,diffusion_n4  # one curve
 
 Steps: collect (or reuse) demos with ``lerobot-tdp-collect``; train each run the chosen policies need with
 ``lerobot-train`` on the same dataset, steps, batch, LR schedule and U-Net widths; evaluate every policy variant

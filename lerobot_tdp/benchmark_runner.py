@@ -28,7 +28,7 @@ import shlex
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -385,8 +385,10 @@ def run_benchmark(
     variants: list[str],
     seeds: str = "evaluation",
     compare_with: Path | None = None,
-    curves_wanted: bool = True,
+    curves_wanted: bool | Collection[str] = True,
 ) -> dict:
+    """Collect, train, evaluate and write ``results_path``. ``curves_wanted``: evaluate the tier's earlier
+    checkpoints for every variant (True), none (False), or the variants named."""
     tier = spec.tiers[tier_name]
     seed = SEEDS[seeds]
     started = time.time()
@@ -433,7 +435,7 @@ def run_benchmark(
         entry["train_wall_min"] = run["wall_s"] / 60
         entry["machine"], entry["software"] = machine, software
         policies[name] = entry
-        if tier.curve_steps and curves_wanted:
+        if tier.curve_steps and (curves_wanted is True or (curves_wanted and name in curves_wanted)):
             curves[name] = []
             for step in (*tier.curve_steps, tier.steps):
                 point = {"step": step, "train_wall_min": run["checkpoint_wall_min"].get(step)}
@@ -599,9 +601,9 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
     )
     parser.add_argument(
         "--curves",
-        choices=["true", "false"],
         default="true",
-        help="evaluate the tier's earlier checkpoints too (learning curves); false: the final checkpoint only",
+        help="evaluate the tier's earlier checkpoints too (learning curves): true (every policy), false (the final "
+        "checkpoint only) or comma-separated policies (those only)",
     )
     parser.add_argument(
         "--policies",
@@ -613,7 +615,18 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
     unknown = sorted(set(names) - set(spec.variants))
     if unknown:
         parser.error(f"unknown policies {unknown}; choose from {list(spec.variants)}")
+    curves = _parse_curves(args.curves, names, parser)
     suffix = args.tier if args.seeds == "evaluation" else f"{args.tier}_validation"
     work = args.work_dir or Path("outputs/benchmark") / f"{spec.name}_{args.tier}"
     results = args.results or Path("examples/results") / f"{spec.name}_{suffix}.json"
-    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with, args.curves == "true")
+    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with, curves)
+
+
+def _parse_curves(value: str, policies: list[str], parser: argparse.ArgumentParser) -> bool | list[str]:
+    if value in ("true", "false"):
+        return value == "true"
+    named = value.split(",")
+    stray = [n for n in named if n not in policies]
+    if stray:
+        parser.error(f"--curves names {stray}, which are not among --policies {policies}")
+    return named

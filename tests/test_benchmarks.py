@@ -654,6 +654,25 @@ def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tm
     )
     assert {e[2] for e in evaluated} == {"006000"} and "curves" not in results
 
+    evaluated.clear()  # curves for the variants named only
+    results = benchmark_runner.run_benchmark(
+        spec, "curved", tmp_path, tmp_path / "r.json", ["tdp", "tdp_ddim10"], curves_wanted=["tdp_ddim10"]
+    )
+    assert {(e[0], e[2]) for e in evaluated} == {("tdp", "006000"), ("tdp_ddim10", "006000"), ("tdp_ddim10", "003000")}
+    assert list(results["curves"]) == ["tdp_ddim10"]
+
+
+def test_curves_flag_takes_true_false_or_policy_names():
+    import argparse
+
+    from lerobot_tdp.benchmark_runner import _parse_curves
+
+    parser = argparse.ArgumentParser()
+    assert _parse_curves("true", ["a"], parser) is True and _parse_curves("false", ["a"], parser) is False
+    assert _parse_curves("b", ["a", "b"], parser) == ["b"]
+    with pytest.raises(SystemExit):
+        _parse_curves("c", ["a", "b"], parser)
+
 
 def test_evaluation_logs_of_names_with_a_dot_stay_apart(tmp_path):
     """Variant names carry values (``tdp_ws0.1``, ``tdp_ws0.05``): each evaluation keeps its own log, and a log
