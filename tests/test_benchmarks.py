@@ -493,7 +493,9 @@ def test_encoder_time_per_tick_is_split_out_every_tick_for_tdp_and_at_boundaries
     assert (encoder[boundary] > 0).all() and (encoder[~boundary] == 0).all()  # DP encodes when it re-plans
 
 
-SMOKE_POLICIES = ["tdp", "tdp_ddim10", "diffusion", "diffusion_ddim2", "diffusion_ddpm100", "diffusion_n4"]
+# Two trainings and the inference variants that check what the runner passes on (4 policies × 2 conditions: each
+# lerobot-eval is a subprocess of ~15 s, so every variant here costs the suite half a minute).
+SMOKE_POLICIES = ["tdp", "diffusion", "diffusion_ddpm100", "diffusion_n4"]
 
 
 @pytest.mark.e2e
@@ -508,12 +510,10 @@ def test_benchmark_script_smoke_run(tmp_path):
     assert "| tdp − diffusion | clean |" in results_path.with_suffix(".md").read_text()
     assert results["dataset"]["episodes"] == 3
     # inference variants share trained weights: same training throughput figure within a run
-    assert results["policies"]["tdp"]["train_samples_per_s"] == results["policies"]["tdp_ddim10"]["train_samples_per_s"]
-    # DDPM-100 boundary ticks cost far more than DDIM-2 ones on the same weights
-    assert (
-        results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"]
-        > results["policies"]["diffusion_ddim2"]["latency_ms"]["max"]
-    )
+    dp = results["policies"]["diffusion"]
+    assert dp["train_samples_per_s"] == results["policies"]["diffusion_n4"]["train_samples_per_s"]
+    # DDPM-100 boundary ticks cost far more than DDIM-10 ones on the same weights
+    assert results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"] > 3 * dp["latency_ms"]["max"]
     assert len(results["policies"]["tdp"]["latency_ms"]["ticks_ms"]) == 16
     for figure in ("scores", "latency"):
         out = tmp_path / f"{figure}.png"
@@ -573,8 +573,10 @@ def test_image_pusht_benchmark_smoke_run_trains_on_frames_and_splits_the_encoder
 def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     results_path = tmp_path / "tactile_smoke.json"
     work = tmp_path / "work"
-    results = run_benchmark_smoke("benchmark_tactile.py", work, results_path)
-    assert list(results["policies"]) == ["tdp", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"]
+    # tdp and both DPs: the blind tdp's training is tests/test_tactile_grasp.py's (drop_input_features)
+    policies = ["tdp", "diffusion_tactile", "diffusion"]
+    results = run_benchmark_smoke("benchmark_tactile.py", work, results_path, f"--policies={','.join(policies)}")
+    assert list(results["policies"]) == policies
     for name, entry in results["policies"].items():
         for condition in ("clean", "disturbed"):
             crushed, success = entry[condition]["episodes"]["crushed"], entry[condition]["episodes"]["success"]

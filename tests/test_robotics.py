@@ -126,8 +126,8 @@ def test_fetch_benchmark_smoke_run(tmp_path):
     from tests.test_benchmarks import run_benchmark_smoke
 
     results_path = tmp_path / "fetch_smoke.json"
-    results = run_benchmark_smoke("benchmark_fetch.py", tmp_path / "work", results_path)
-    assert list(results["policies"]) == ["tdp", "diffusion", "diffusion_n4"]
+    results = run_benchmark_smoke("benchmark_fetch.py", tmp_path / "work", results_path, "--policies=tdp,diffusion")
+    assert list(results["policies"]) == ["tdp", "diffusion"]
     for entry in results["policies"].values():
         assert len(entry["disturbed"]["episodes"]["success"]) == 2
     assert "| tdp − diffusion | disturbed |" in results_path.with_suffix(".md").read_text()
