@@ -53,6 +53,19 @@ def run_benchmark_smoke(script: str, work: Path, results_path: Path, *args: str)
     return results
 
 
+def run_plot(*args: str) -> subprocess.CompletedProcess:
+    """``examples/plot_results.py *args`` in a subprocess; asserts it succeeded."""
+    plot = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "plot_results.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert plot.returncode == 0, plot.stderr[-3000:]
+    return plot
+
+
 def _eval_info(successes, max_rewards):
     return {
         "overall": {"pc_success": 100.0 * np.mean(successes), "avg_max_reward": float(np.mean(max_rewards))},
@@ -517,34 +530,12 @@ def test_benchmark_script_smoke_run(tmp_path):
     assert len(results["policies"]["tdp"]["latency_ms"]["ticks_ms"]) == 16
     for figure in ("scores", "latency"):
         out = tmp_path / f"{figure}.png"
-        plot = subprocess.run(
-            [sys.executable, str(ROOT / "examples" / "plot_results.py"), figure, str(results_path), f"--out={out}"],
-            capture_output=True,
-            text=True,
-            timeout=300,
-            cwd=ROOT,
-        )
-        assert plot.returncode == 0, plot.stderr[-3000:]
+        run_plot(figure, str(results_path), f"--out={out}")
         assert out.stat().st_size > 10_000
     # closed-loop rollout figure: identical until the kick is observed, then the streamed actions react
     checkpoint = tmp_path / "work" / "train" / "tdp" / "checkpoints" / "000004" / "pretrained_model"
     out = tmp_path / "rollout.png"
-    plot = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "plot_results.py"),
-            "rollout",
-            f"--checkpoint={checkpoint}",
-            "--chunk=1",
-            "--kick_offset=2",
-            f"--out={out}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-    )
-    assert plot.returncode == 0, plot.stderr[-3000:]
+    plot = run_plot("rollout", f"--checkpoint={checkpoint}", "--chunk=1", "--kick_offset=2", f"--out={out}")
     assert out.stat().st_size > 10_000
     printed = re.search(r"per tick \(px\): \[(.*)\]", plot.stdout).group(1)
     deviation = [float(x) for x in printed.replace("'", "").split(",")]
@@ -593,23 +584,10 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     assert dp_inputs["diffusion"]["input_features"]["observation.environment_state"]["shape"] == [2]
     assert "crushed %" in results_path.with_suffix(".md").read_text()
     out = tmp_path / "tube.png"
-    plot = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "plot_results.py"),
-            "tube",
-            f"--checkpoint={work / 'train' / 'tdp' / 'checkpoints' / 'last' / 'pretrained_model'}",
-            f"--dataset={work / 'data'}",
-            "--episode=0",
-            "--chunk=1",
-            f"--out={out}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
+    checkpoint = work / "train" / "tdp" / "checkpoints" / "last" / "pretrained_model"
+    run_plot(
+        "tube", f"--checkpoint={checkpoint}", f"--dataset={work / 'data'}", "--episode=0", "--chunk=1", f"--out={out}"
     )
-    assert plot.returncode == 0, plot.stderr[-3000:]
     assert out.stat().st_size > 10_000
 
 
