@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 from lerobot.datasets import LeRobotDataset
-from lerobot.datasets.dataset_reader import DatasetReader
 
 from lerobot_tdp import dataset_compat
 
@@ -52,8 +51,10 @@ def main() -> None:
     deltas = delta_timestamps(info, args.n_obs_steps, args.horizon)
     ds = LeRobotDataset("local/benchmark", root=args.root, delta_timestamps=deltas)
     rng = random.Random(0)
-    lerobot_query = DatasetReader.__dict__.get(dataset_compat._ORIGINAL, DatasetReader._query_hf_dataset)
-    queries = {"lerobot": lerobot_query, "column": dataset_compat.query_hf_dataset_by_column}
+    queries = {
+        "lerobot": dataset_compat.lerobot_query_hf_dataset(),
+        "column": dataset_compat.query_hf_dataset_by_column,
+    }
     times: dict[str, list[float]] = {name: [] for name in queries}
     for _ in range(args.rounds):
         indices = [rng.randrange(len(ds)) for _ in range(args.items)]

@@ -97,6 +97,13 @@ def install_column_queries() -> bool:
     return True
 
 
+def lerobot_query_hf_dataset():
+    """LeRobot's own ``DatasetReader._query_hf_dataset``, installed or not (benchmarks compare the two reads)."""
+    from lerobot.datasets.dataset_reader import DatasetReader
+
+    return DatasetReader.__dict__.get(_ORIGINAL, DatasetReader._query_hf_dataset)
+
+
 def uninstall_column_queries() -> None:
     """Put LeRobot's own ``_query_hf_dataset`` and ``__init__`` back (tests compare the two reads); readers made
     while it was installed keep the column query they carry."""

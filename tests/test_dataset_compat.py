@@ -40,7 +40,7 @@ def test_installed_where_lerobot_lacks_column_views():
     assert dataset_compat.needs_column_queries()  # LeRobot 0.6.x, as pyproject pins
     assert DatasetReader._query_hf_dataset is query_hf_dataset_by_column
     assert install_column_queries()  # idempotent: the original stays the one saved first
-    assert DatasetReader.__dict__[dataset_compat._ORIGINAL] is not query_hf_dataset_by_column
+    assert dataset_compat.lerobot_query_hf_dataset() is not query_hf_dataset_by_column
 
 
 @pytest.mark.parametrize("episodes", [None, [0, 2]])  # [0, 2]: absolute frame indices differ from rows
