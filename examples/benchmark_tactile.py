@@ -51,6 +51,16 @@ from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main
 # The squeeze the state reports (the last command, state[7]) normalised in signed log, as its rate is.
 SIGNED_LOG = ['--policy.signed_log_features={"observation.state": [7]}', "--policy.signed_log_scale=0.1"]
 TDP_BEST = [*SIGNED_LOG, "--policy.tactile_encoder=conv"]  # chosen on validation seeds (README, tactile)
+# ... and the squeeze *rate* (action dim 3) in signed log at s = 0.01 a tick: in the demonstrations 64 % of the
+# rates are exactly 0 (holding) and the positive ones 0.10-0.25 (10th-90th percentile), while the creep that
+# crushes boxes is +0.004 ... +0.011 a tick; min-max over ±0.25 gives that creep 2-4 % of the normalised range,
+# the signed log 10-21 %, so the near-zero answer "hold" is resolved ~5× finer (README, tactile step 19).
+RATE_LOG = [
+    '--policy.signed_log_features={"observation.state": [7], "action": [3]}',
+    "--policy.signed_log_scale=0.1",
+    '--policy.signed_log_scales={"action": 0.01}',
+    "--policy.tactile_encoder=conv",
+]  # TDP_BEST with the rate's signed log
 BLIND = ['--policy.drop_input_features=["observation.tactile"]']
 # Against copycat (README, tactile step 9: the hand rises on over a slipping box, following its own motion): one
 # observation step instead of two (no position history) and training noise that hides the hand's velocity.
@@ -117,6 +127,7 @@ TIERS = {
 SIGMA0S = (0.2, 0.3)
 TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every other run trains with
 SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s recipe at those seeds
+RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -139,6 +150,9 @@ RUNS = {
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
     # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
     **{name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed, name in SEED_REPLICAS.items()},
+    # the squeeze rate resolved near 0 (signed log, above), three trainings to compare with `tdp`'s three
+    "tdp_rate_log": Run("tdp", [*RATE_LOG, *NO_COPYCAT]),
+    **{name: Run("tdp", [*RATE_LOG, *NO_COPYCAT], seed=seed) for seed, name in RATE_LOG_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -169,6 +183,7 @@ VARIANTS = {
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     **{name: Variant(name, WARM_START) for name in SEED_REPLICAS.values()},
+    **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -212,6 +227,7 @@ STEP_15_PAIRS = [
     ("tdp_easing0.002", "tdp"),
     ("tdp_easing0.002", "tdp_easing"),
     *[(name, "tdp") for name in SEED_REPLICAS.values()],
+    ("tdp_rate_log", "tdp"),
 ]
 COMPARISONS = [
     ("tdp", "tdp_no_tactile", "clean"),
@@ -302,7 +318,10 @@ SPEC = BenchmarkSpec(
         "easing0.002": EASING_GENTLE,
     },
     train_common=matched_train_args,
-    replicas={"tdp": ["tdp", *SEED_REPLICAS.values()]},
+    replicas={
+        "tdp": ["tdp", *SEED_REPLICAS.values()],
+        "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
+    },
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

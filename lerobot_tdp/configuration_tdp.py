@@ -75,6 +75,9 @@ class TDPConfig(PreTrainedConfig):
     signed_log_features: dict[str, list[int]] = field(default_factory=dict)
     # Scale s of the signed log, in the feature's units: linear below about s, logarithmic above.
     signed_log_scale: float = 1.0
+    # Per-key scales that replace `signed_log_scale` for the keys named, e.g. '{"action": 0.01}' where the action
+    # dimension is a rate whose useful resolution is near 0 and the state's a force in newtons.
+    signed_log_scales: dict[str, float] = field(default_factory=dict)
 
     # --- Diffusion (DDPM training, DDIM initialisation) --------------------------------------------------
     # Number of DDPM noise levels K used in training.
@@ -278,6 +281,14 @@ class TDPConfig(PreTrainedConfig):
             )
         if not self.signed_log_scale > 0:
             raise TDPConfigError(f"`signed_log_scale` must be > 0, got {self.signed_log_scale}.")
+        for key, scale in self.signed_log_scales.items():
+            if key not in self.signed_log_features:
+                raise TDPConfigError(
+                    f"`signed_log_scales` names '{key}', which `signed_log_features` does not map: "
+                    f"{sorted(self.signed_log_features)}."
+                )
+            if not scale > 0:
+                raise TDPConfigError(f"`signed_log_scales['{key}']` must be > 0, got {scale}.")
         if self.inference_mode not in INFERENCE_MODES:
             raise TDPConfigError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
         if len(self.down_dims) == 0 or any(d <= 0 or d % self.n_groups for d in self.down_dims):

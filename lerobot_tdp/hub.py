@@ -29,6 +29,7 @@ TDP_CARD_FIELDS = (
     "tactile_encoder",
     "signed_log_features",
     "signed_log_scale",
+    "signed_log_scales",
 )
 
 

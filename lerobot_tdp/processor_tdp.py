@@ -74,11 +74,13 @@ def signed_exp(y: torch.Tensor | np.ndarray, scale: float):
 @ProcessorStepRegistry.register(name="tdp_signed_log_processor")
 class SignedLogProcessorStep(ProcessorStep):
     """Maps ``dims[key]`` of each named observation or ``action`` through ``signed_log`` (``inverse=True``:
-    through ``signed_exp``). Keys absent from a transition are left alone (inference has no action)."""
+    through ``signed_exp``), at ``scales[key]`` where given and ``scale`` elsewhere. Keys absent from a
+    transition are left alone (inference has no action)."""
 
     dims: dict[str, list[int]] = field(default_factory=dict)
     scale: float = 1.0
     inverse: bool = False
+    scales: dict[str, float] = field(default_factory=dict)  # absent from checkpoints made before it: all `scale`
 
     def __call__(self, transition):
         new = transition.copy()
@@ -88,20 +90,26 @@ class SignedLogProcessorStep(ProcessorStep):
             observation = dict(observation)
             for key, dims in self.dims.items():
                 if key != ACTION and key in observation:
-                    observation[key] = self._apply(observation[key], dims, fn)
+                    observation[key] = self._apply(observation[key], dims, fn, self.scales.get(key, self.scale))
             new[TransitionKey.OBSERVATION] = observation
         action = new.get(TransitionKey.ACTION)
         if action is not None and ACTION in self.dims:
-            new[TransitionKey.ACTION] = self._apply(action, self.dims[ACTION], fn)
+            new[TransitionKey.ACTION] = self._apply(action, self.dims[ACTION], fn, self.scales.get(ACTION, self.scale))
         return new
 
-    def _apply(self, x: torch.Tensor, dims: list[int], fn) -> torch.Tensor:
+    @staticmethod
+    def _apply(x: torch.Tensor, dims: list[int], fn, scale: float) -> torch.Tensor:
         x = torch.as_tensor(x).clone()
-        x[..., dims] = fn(x[..., dims], self.scale)
+        x[..., dims] = fn(x[..., dims], scale)
         return x
 
     def get_config(self) -> dict[str, Any]:
-        return {"dims": {k: list(v) for k, v in self.dims.items()}, "scale": self.scale, "inverse": self.inverse}
+        return {
+            "dims": {k: list(v) for k, v in self.dims.items()},
+            "scale": self.scale,
+            "inverse": self.inverse,
+            "scales": dict(self.scales),
+        }
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
@@ -177,7 +185,9 @@ def _signed_log_stats(entry: dict, key: str, dims: list[int], config: TDPConfig,
         )
     for name in _ORDER_STATS:  # monotonic: order statistics map exactly
         if name in entry:
-            entry[name][dims] = signed_log(entry[name][dims], config.signed_log_scale)
+            entry[name][dims] = signed_log(
+                entry[name][dims], config.signed_log_scales.get(key, config.signed_log_scale)
+            )
     for name in ("mean", "std"):
         entry.pop(name, None)  # not meaningful in log space; MEAN_STD is refused above
 
@@ -256,12 +266,11 @@ def make_tdp_pre_post_processors(
         UnnormalizerProcessorStep(features=config.output_features, norm_map=config.normalization_mapping, stats=stats)
     ]
     if config.signed_log_features:
-        pre.append(SignedLogProcessorStep(dims=dict(config.signed_log_features), scale=config.signed_log_scale))
+        scales = {"scale": config.signed_log_scale, "scales": dict(config.signed_log_scales)}
+        pre.append(SignedLogProcessorStep(dims=dict(config.signed_log_features), **scales))
         if ACTION in config.signed_log_features:
             post.append(
-                SignedLogProcessorStep(
-                    dims={ACTION: list(config.signed_log_features[ACTION])}, scale=config.signed_log_scale, inverse=True
-                )
+                SignedLogProcessorStep(dims={ACTION: list(config.signed_log_features[ACTION])}, inverse=True, **scales)
             )
     pre.append(
         NormalizerProcessorStep(

@@ -46,6 +46,11 @@ def test_defaults_follow_the_paper():
         ({"tactile_pca_components": 0}, "tactile_pca_components"),
         ({"normalization_range_floor": 1.0}, r"`normalization_range_floor` must be in \[0, 1\)"),
         ({"signed_log_scale": 0.0}, "`signed_log_scale` must be > 0"),
+        ({"signed_log_scales": {"action": 0.01}}, "`signed_log_scales` names 'action', which `signed_log_features`"),
+        (
+            {"signed_log_features": {"action": [0]}, "signed_log_scales": {"action": -1.0}},
+            r"`signed_log_scales\['action'\]` must be > 0",
+        ),
         ({"ema_max_decay": 1.0}, "ema_max_decay"),
         ({"crop_shape": (84,)}, "crop_shape"),
     ],

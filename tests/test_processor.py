@@ -121,6 +121,31 @@ def test_signed_log_is_inverted_exactly_and_normalised_in_log_space():
     )
 
 
+def test_signed_log_takes_a_scale_per_key_and_old_processor_configs_keep_one_scale():
+    from lerobot.processor import TransitionKey
+
+    from lerobot_tdp.processor_tdp import SignedLogProcessorStep
+
+    features = {"action": [1], "observation.state": [0]}
+    config = tactile_config(signed_log_features=features, signed_log_scale=0.1, signed_log_scales={"action": 0.01})
+    raw = stats_of(data())
+    pre, post = make_tdp_pre_post_processors(config, raw)
+    action = torch.tensor([[0.3, -0.2], [0.3, 0.0], [0.3, 0.005], [-0.9, 0.25]])
+    state = torch.tensor([[0.5, 0.03, 5.0], [-0.5, 0.03, 5.0], [0.0, 0.03, 5.0], [0.9, 0.03, 5.0]])
+    out = pre({"observation.state": state, "observation.tactile": torch.zeros(4, D), "action": action})
+    torch.testing.assert_close(post(out["action"]), action, atol=1e-6, rtol=1e-5)
+    # the action's dimension at s = 0.01, the state's at s = 0.1: each normalised over its own log-space range
+    for key, x, scale in (("action", action[:, 1], 0.01), ("observation.state", state[:, 0], 0.1)):
+        dim = features[key][0]
+        lo, hi = signed_log(np.array([raw[key]["min"][dim], raw[key]["max"][dim]], dtype=np.float64), scale)
+        expected = 2 * (signed_log(x.double(), scale) - lo) / (hi - lo) - 1
+        torch.testing.assert_close(out[key][:, dim], expected.float(), atol=1e-4, rtol=0)
+    # a processor saved before `scales` existed has only `scale`: it maps every key at that scale, as it did
+    old = SignedLogProcessorStep(**{"dims": {"action": [1]}, "scale": 0.1, "inverse": False})
+    mapped = old({TransitionKey.ACTION: action})[TransitionKey.ACTION]
+    torch.testing.assert_close(mapped[:, 1], signed_log(action[:, 1], 0.1))
+
+
 def test_signed_log_refuses_mean_std_and_bad_dimensions():
     raw = stats_of(data())
     config = tactile_config(signed_log_features={"observation.state": [2]})
