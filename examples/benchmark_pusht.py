@@ -145,6 +145,13 @@ COMPARISONS = [
     ("tdp", "diffusion_n4", "disturbed"),
     ("tdp", "diffusion_ddpm100", "clean"),
     ("tdp", "diffusion_ddpm100", "disturbed"),
+    ("tdp", "tdp_ddim10", "disturbed"),
+    # the long tier's other readings: TDP's weights at DDIM-10 against DP's best, and DP's re-planning lever
+    *[
+        (a, b, c)
+        for a, b in (("tdp_ddim10", "diffusion_n4"), ("diffusion_n4", "diffusion"))
+        for c in ("clean", "disturbed")
+    ],
     ("tdp_warm_start", "diffusion", "disturbed"),
     ("tdp_warm_start", "tdp_ddim10", "clean"),
     ("tdp_stream_only", "diffusion", "clean"),
