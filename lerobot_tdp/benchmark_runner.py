@@ -535,12 +535,15 @@ def check_mergeable(path: Path, dataset: dict, budget: dict) -> None:
 
 def merge_with_previous(results: dict, path: Path) -> dict:
     """``results`` plus the policies (and curves) of the results file already at ``path`` that this run did not
-    evaluate: a run of a few ``--policies`` adds to the table instead of replacing it. A file made on other data,
-    budget or seeds is an error (``check_mergeable``), never overwritten."""
+    evaluate: a run of a few ``--policies`` adds to the table instead of replacing it, and its ``budget.wall_min``
+    to the file's. A file made on other data, budget or seeds is an error (``check_mergeable``), never overwritten."""
     if not path.exists():
         return results
     check_mergeable(path, results["dataset"], results["budget"])
     previous = json.loads(path.read_text())
+    # minutes summed over the runs that made the file (a run that reuses every evaluation adds almost nothing)
+    wall_min = previous["budget"].get("wall_min", 0.0) + results["budget"]["wall_min"]
+    results = {**results, "budget": {**results["budget"], "wall_min": wall_min}}
     kept = {k: v for k, v in previous["policies"].items() if k not in results["policies"]}
     if not kept:
         return results

@@ -401,6 +401,7 @@ def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(
     merged = merge_with_previous(results(["tdp", "tdp_ddim2"], command="second"), path)
     assert sorted(merged["policies"]) == ["diffusion", "tdp", "tdp_ddim2"]
     assert merged["policies"]["tdp"] == {"clean": "tdp"} and merged["earlier_commands"] == ["first"]
+    assert merged["budget"]["wall_min"] == 2.0  # each run's minutes, summed
     before = path.read_text()
     with pytest.raises(ValueError, match=r"budget\.steps: 4000 in the file, 12000 now.*--results=NEW\.json"):
         merge_with_previous(results(["tdp_ddim2"], steps=12000), path)  # made otherwise: neither mixed nor replaced
