@@ -527,7 +527,7 @@ def test_benchmark_script_smoke_run(tmp_path):
     dp = results["policies"]["diffusion"]
     assert dp["train_samples_per_s"] == results["policies"]["diffusion_n4"]["train_samples_per_s"]
     # DDPM-100 boundary ticks cost far more than DDIM-10 ones on the same weights
-    assert results["policies"]["diffusion_ddpm100"]["latency_ms"]["max"] > 3 * dp["latency_ms"]["max"]
+    assert results["policies"]["diffusion_ddpm100"]["latency_ms"]["mean"] > 3 * dp["latency_ms"]["mean"]
     assert len(results["policies"]["tdp"]["latency_ms"]["ticks_ms"]) == 16
     for figure in ("scores", "latency"):
         out = tmp_path / f"{figure}.png"

@@ -10,6 +10,9 @@ from lerobot_tdp.collect import CollectConfig, collect, parse_args
 from lerobot_tdp.envs.pusht import PushTTask, make_pusht_env, observation_to_frame
 from lerobot_tdp.experts.pusht_expert import PushTPhysics, _env_state
 
+# one xdist worker runs this file, so its module-scoped fixture is built once
+pytestmark = pytest.mark.xdist_group("test_collect")
+
 
 @pytest.mark.parametrize("seed", [3, 5, 7])
 def test_expert_solves_fixed_seeds(seed):

@@ -10,7 +10,8 @@ from safetensors.torch import load_file
 
 from .test_cli_e2e import BIN, TINY_POLICY, run_cli
 
-pytestmark = pytest.mark.e2e
+# one xdist worker runs this file, so its module-scoped fixture is built once
+pytestmark = [pytest.mark.e2e, pytest.mark.xdist_group("test_distributed_and_logging")]
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,8 @@ import pytest
 
 from .test_cli_e2e import BIN, TINY_POLICY
 
-pytestmark = pytest.mark.e2e
+# one xdist worker runs this file, so its module-scoped fixture is built once
+pytestmark = [pytest.mark.e2e, pytest.mark.xdist_group("test_hub_cli")]
 FAKE_HUB = Path(__file__).parent / "fake_hub"
 REPO_ID = "someone/tdp_tiny_pusht"
 

@@ -13,6 +13,9 @@ from lerobot_tdp import TDPConfig, TDPPolicy, make_tdp_pre_post_processors
 
 from .conftest import SMALL
 
+# one xdist worker runs this file, so its module-scoped fixture is built once
+pytestmark = pytest.mark.xdist_group("test_robot_inference")
+
 # A two-joint arm with a front camera, in LeRobot dataset-feature form (what lerobot-record writes).
 DATASET_FEATURES = {
     "observation.state": {"dtype": "float32", "shape": (2,), "names": ["shoulder.pos", "elbow.pos"]},

@@ -17,6 +17,9 @@ from lerobot_tdp.envs.tasks import Perturbation, PerturbationBursts
 
 from .conftest import SMALL
 
+# one xdist worker runs this file, so its module-scoped fixture is built once
+pytestmark = pytest.mark.xdist_group("test_touch_paths")
+
 
 # ---- recovery demonstrations ----------------------------------------------------------------------------
 def test_perturbation_bursts_change_the_executed_command_only_during_seeded_bursts():
