@@ -63,6 +63,11 @@ def signed_log(x: torch.Tensor | np.ndarray, scale: float):
     return np.sign(x) * np.log1p(np.abs(x) / scale)
 
 
+def scale_for_key(key: str, scale: float, scales: dict[str, float]) -> float:
+    """The signed-log scale of ``key``: its own in ``scales``, else the shared ``scale``."""
+    return scales.get(key, scale)
+
+
 def signed_exp(y: torch.Tensor | np.ndarray, scale: float):
     """Inverse of ``signed_log``: x = sign(y) · scale · (e^{|y|} − 1)."""
     if isinstance(y, torch.Tensor):
@@ -90,12 +95,15 @@ class SignedLogProcessorStep(ProcessorStep):
             observation = dict(observation)
             for key, dims in self.dims.items():
                 if key != ACTION and key in observation:
-                    observation[key] = self._apply(observation[key], dims, fn, self.scales.get(key, self.scale))
+                    observation[key] = self._apply(observation[key], dims, fn, self._scale(key))
             new[TransitionKey.OBSERVATION] = observation
         action = new.get(TransitionKey.ACTION)
         if action is not None and ACTION in self.dims:
-            new[TransitionKey.ACTION] = self._apply(action, self.dims[ACTION], fn, self.scales.get(ACTION, self.scale))
+            new[TransitionKey.ACTION] = self._apply(action, self.dims[ACTION], fn, self._scale(ACTION))
         return new
+
+    def _scale(self, key: str) -> float:
+        return scale_for_key(key, self.scale, self.scales)
 
     @staticmethod
     def _apply(x: torch.Tensor, dims: list[int], fn, scale: float) -> torch.Tensor:
@@ -186,7 +194,7 @@ def _signed_log_stats(entry: dict, key: str, dims: list[int], config: TDPConfig,
     for name in _ORDER_STATS:  # monotonic: order statistics map exactly
         if name in entry:
             entry[name][dims] = signed_log(
-                entry[name][dims], config.signed_log_scales.get(key, config.signed_log_scale)
+                entry[name][dims], scale_for_key(key, config.signed_log_scale, config.signed_log_scales)
             )
     for name in ("mean", "std"):
         entry.pop(name, None)  # not meaningful in log space; MEAN_STD is refused above
