@@ -322,6 +322,7 @@ SPEC = BenchmarkSpec(
         "tdp": ["tdp", *SEED_REPLICAS.values()],
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
     },
+    replica_comparisons=[("tdp_rate_log", "tdp")],
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -37,6 +37,7 @@ from .benchmarks import (
     comparisons_table,
     eval_scores,
     markdown_table,
+    recipe_comparisons_table,
     replicas_table,
     run_cli,
     train_samples_per_s,
@@ -129,6 +130,8 @@ class BenchmarkSpec:
     # Recipes trained more than once: recipe → its variants that differ only in the run's training seed; the
     # results' markdown shows each score's mean and range over the trainings evaluated (the spread between them).
     replicas: dict[str, list[str]] = field(default_factory=dict)
+    # Recipe pairs (keys of ``replicas``) compared over their trainings: Welch's interval on the difference of means.
+    replica_comparisons: list[tuple[str, str]] = field(default_factory=list)
     description: str = ""
 
 
@@ -465,7 +468,11 @@ def run_benchmark(
         results["curves"] = curves
     results = merge_with_previous(results, results_path)
     pool, pairs = comparison_pool(spec, results, compare_with)
-    tables = [comparisons_table(pool, pairs), replicas_table(results, spec.replicas)]
+    tables = [
+        comparisons_table(pool, pairs),
+        replicas_table(results, spec.replicas),
+        recipe_comparisons_table(results, spec.replicas, spec.replica_comparisons),
+    ]
     extra = "\n\n".join(t for t in tables if t)
     write_results(results, results_path, extra_markdown=extra)
     print("\n" + markdown_table(results) + "\n\n" + extra + f"\n\nwrote {results_path}", flush=True)

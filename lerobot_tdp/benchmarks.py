@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shlex
@@ -294,6 +295,76 @@ def replicas_table(results: dict, replicas: dict[str, list[str]]) -> str:
                 digits = 3 if key == "avg_max_reward" else 1
                 cells.append(f"{values.mean():.{digits}f} ({values.min():.{digits}f} … {values.max():.{digits}f})")
             lines.append(f"| {recipe} ({', '.join(names)}) | {condition} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def student_t_quantile(q: float, df: float) -> float:
+    """The ``q`` quantile (0.5 < q < 1) of Student's t with ``df`` > 0 degrees of freedom (``df`` need not be an
+    integer: Welch's is not), by bisection on the CDF integrated numerically (no SciPy in LeRobot's install)."""
+    if not 0.5 < q < 1 or not df > 0:
+        raise ValueError(f"student_t_quantile needs 0.5 < q < 1 and df > 0, got q={q}, df={df}.")
+    log_norm = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
+
+    def cdf(x: float) -> float:  # 0.5 + ∫_0^x pdf, trapezoids on a grid fine enough for 4 digits
+        t = np.linspace(0.0, x, 20_001)
+        pdf = np.exp(log_norm - (df + 1) / 2 * np.log1p(t**2 / df))
+        return 0.5 + float(np.sum((pdf[1:] + pdf[:-1]) / 2) * (t[1] - t[0]))
+
+    low, high = 0.0, 1.0
+    while cdf(high) < q:
+        high *= 2
+    for _ in range(60):
+        mid = (low + high) / 2
+        low, high = (mid, high) if cdf(mid) < q else (low, mid)
+    return (low + high) / 2
+
+
+def recipe_difference(results: dict, a: list[str], b: list[str], condition: str, key: str) -> dict[str, float]:
+    """Difference of two recipes' mean score ``key`` (e.g. ``pc_success``) over their trainings, with Welch's 95 %
+    interval: the trainings are the samples, so the spread between trainings (not only the evaluation seeds'
+    noise) sets the width. Needs at least two trainings of each recipe.
+
+        Δ = mean(a) − mean(b),  se = sqrt(s_a²/n_a + s_b²/n_b),
+        df = se⁴ / ((s_a²/n_a)²/(n_a − 1) + (s_b²/n_b)²/(n_b − 1)),  CI = Δ ± t_{0.975, df} · se
+    """
+    values = []
+    for names in (a, b):
+        if len(names) < 2:
+            raise ValueError(f"recipe_difference needs two or more trainings of each recipe, got {names}.")
+        values.append(np.array([results["policies"][n][condition][key] for n in names], dtype=float))  # (n,)
+    var = [v.var(ddof=1) / len(v) for v in values]  # squared standard error of each mean
+    diff, se = values[0].mean() - values[1].mean(), math.sqrt(var[0] + var[1])
+    if se == 0:
+        return {"mean": float(diff), "ci95_low": float(diff), "ci95_high": float(diff), "df": math.inf}
+    df = se**4 / sum(v**2 / (len(x) - 1) for v, x in zip(var, values, strict=True))
+    half = student_t_quantile(0.975, df) * se
+    return {"mean": float(diff), "ci95_low": float(diff - half), "ci95_high": float(diff + half), "df": float(df)}
+
+
+def recipe_comparisons_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
+    """Markdown rows of ``recipe_difference`` for (recipe a, recipe b) pairs with two or more trainings of each in
+    ``results``: success, and crushes where the results record them, per condition. Empty when no pair qualifies."""
+    policies = results["policies"]
+    present = {recipe: [n for n in names if n in policies] for recipe, names in replicas.items()}
+    pairs = [(a, b) for a, b in pairs if len(present.get(a, [])) >= 2 and len(present.get(b, [])) >= 2]
+    if not pairs:
+        return ""
+    metrics = [("pc_success", "success"), ("pc_crushed", "crushed")]
+    shown = [(key, label) for key, label in metrics if key in policies[present[pairs[0][0]][0]]["clean"]]
+    lines = [
+        "| recipes (trainings) | condition | "
+        + " | ".join(f"{label} points a − b (Welch 95 % CI over trainings)" for _, label in shown)
+        + " |",
+        "|---|---|" + "---|" * len(shown),
+    ]
+    for a, b in pairs:
+        for condition in ("clean", "disturbed"):
+            cells = []
+            for key, _ in shown:
+                d = recipe_difference(results, present[a], present[b], condition, key)
+                cells.append(f"{d['mean']:+.1f} ({d['ci95_low']:+.1f} … {d['ci95_high']:+.1f})")
+            trainings = f"{len(present[a])} vs {len(present[b])}"
+            lines.append(f"| {a} − {b} ({trainings}) | {condition} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -224,6 +224,12 @@ def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_pa
         assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants["tdp"].eval_args
         assert (name, "tdp", "clean") in spec.comparisons and (name, "tdp", "disturbed") in spec.comparisons
         assert name in spec.replicas["tdp"]
+    for recipe, names in spec.replicas.items():  # a recipe's replicas share its flags but the seed, run by run
+        recipe_args = train_args(spec, spec.runs[recipe], tier, tmp_path, tmp_path)
+        for name in names[1:]:
+            args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
+            assert [a for a in args if a not in recipe_args] == [f"--seed={spec.runs[name].seed}"], name
+    assert all(a in spec.replicas and b in spec.replicas for a, b in spec.replica_comparisons)
 
 
 def test_spread_between_trainings_is_the_mean_and_range_over_the_replicas_present():
@@ -244,6 +250,48 @@ def test_spread_between_trainings_is_the_mean_and_range_over_the_replicas_presen
     assert len(rows) == 4  # header, rule, recipe a clean + disturbed: b has one training only, a_seed2 is missing
     assert rows[2] == "| a (a, a_seed1) | clean | 88.0 (84.0 … 92.0) | 0.880 (0.840 … 0.920) | 11.0 (8.0 … 14.0) |"
     assert replicas_table(results, {"b": ["b", "b_seed1"]}) == ""
+
+
+def test_student_t_quantiles_match_the_tables():
+    from lerobot_tdp.benchmarks import student_t_quantile
+
+    for df, expected in ((1, 12.706), (2, 4.303), (4, 2.776), (30, 2.042), (1e6, 1.960)):
+        assert student_t_quantile(0.975, df) == pytest.approx(expected, abs=2e-3), df
+    assert student_t_quantile(0.95, 10) == pytest.approx(1.812, abs=2e-3)
+    with pytest.raises(ValueError, match="0.5 < q < 1"):
+        student_t_quantile(0.3, 4)
+
+
+def test_recipes_are_compared_over_their_trainings_with_welchs_interval():
+    from lerobot_tdp.benchmarks import recipe_comparisons_table, recipe_difference
+
+    def entry(success, crushed):
+        return {c: {"pc_success": success, "pc_crushed": crushed} for c in ("clean", "disturbed")}
+
+    a = {"a": entry(84.0, 14.0), "a_seed1": entry(92.0, 8.0), "a_seed2": entry(95.0, 5.0)}
+    b = {"b": entry(79.0, 14.0), "b_seed1": entry(87.0, 8.0), "b_seed2": entry(90.0, 5.0)}  # a − 5, same spread
+    results = {"policies": {**a, **b, "c": entry(50.0, 0.0)}}
+    d = recipe_difference(results, list(a), list(b), "clean", "pc_success")
+    # equal variances and counts: df = 2 (n − 1) = 4; se = sqrt(2 · s² / 3) with s² = 32.33
+    assert d["mean"] == pytest.approx(5.0) and d["df"] == pytest.approx(4.0)
+    half = 2.776 * np.sqrt(2 * np.var([84, 92, 95], ddof=1) / 3)
+    assert d["ci95_low"] == pytest.approx(5.0 - half, abs=0.02) and d["ci95_high"] == pytest.approx(
+        5.0 + half, abs=0.02
+    )
+    same = recipe_difference(results, list(a), list(a), "clean", "pc_crushed")  # the trainings' spread stays
+    assert same["mean"] == 0.0 and same["ci95_low"] == pytest.approx(-same["ci95_high"]) and same["ci95_high"] > 5
+    with pytest.raises(ValueError, match="two or more trainings"):
+        recipe_difference(results, list(a), ["c"], "clean", "pc_success")
+
+    replicas = {"a": list(a), "b": list(b), "c": ["c", "c_seed1"]}
+    rows = recipe_comparisons_table(results, replicas, [("a", "b"), ("a", "c")]).splitlines()
+    assert len(rows) == 4 and "crushed points a − b" in rows[0]  # c has one training only: its pair is left out
+    crush_half = 2.776 * np.sqrt(2 * np.var([14, 8, 5], ddof=1) / 3)
+    assert rows[2] == (
+        f"| a − b (3 vs 3) | clean | +5.0 ({5 - half:+.1f} … {5 + half:+.1f}) "
+        f"| +0.0 ({-crush_half:+.1f} … {crush_half:+.1f}) |"
+    )
+    assert recipe_comparisons_table(results, replicas, [("a", "c")]) == ""
 
 
 def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
