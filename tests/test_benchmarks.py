@@ -210,6 +210,22 @@ def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_
     assert "--save_freq=3000" in train_args(spec, spec.runs["tdp"], long, tmp_path, tmp_path)
 
 
+def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):
+    """The GPU tiers cannot run here (no device lent): what they would give lerobot-train is checked instead."""
+    from lerobot_tdp.benchmark_runner import train_args
+
+    bench = _load_example("benchmark_pusht")
+    for obs in ("state", "image"):
+        spec = bench.make_spec(obs)
+        tier = spec.tiers["gpu"]
+        assert tier.widths == (256, 512, 1024) and tier.device == "cuda", obs
+        for run in ("tdp", "diffusion"):
+            args = train_args(spec, spec.runs[run], tier, tmp_path, tmp_path)
+            assert "--policy.device=cuda" in args and "--policy.down_dims=[256,512,1024]" in args, (obs, run)
+            assert f"--steps={tier.steps}" in args and f"--batch_size={tier.batch_size}" in args, (obs, run)
+    assert bench.make_spec("state").name == "pusht"  # results: examples/results/pusht_gpu.json
+
+
 def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_path):
     from lerobot_tdp.benchmark_runner import train_args
 
