@@ -78,6 +78,13 @@ class TDPConfig(PreTrainedConfig):
     # Per-key scales that replace `signed_log_scale` for the keys named, e.g. '{"action": 0.01}' where the action
     # dimension is a rate whose useful resolution is near 0 and the state's a force in newtons.
     signed_log_scales: dict[str, float] = field(default_factory=dict)
+    # Action dimensions whose commands below `action_deadband` in magnitude (in the action's own units, after
+    # unnormalising) are executed as exactly 0, e.g. '[3]' for a squeeze *rate* whose demonstrations are either
+    # 0 (hold) or well above the threshold: a regression's near-zero creep then holds instead of integrating
+    # into a drift. Applied by the post-processor (`tdp_action_deadband_processor`), so every inference path
+    # gets it and a trained checkpoint can change it in `policy_postprocessor.json`. Empty: no deadband.
+    action_deadband_dims: list[int] = field(default_factory=list)
+    action_deadband: float = 0.0
 
     # --- Diffusion (DDPM training, DDIM initialisation) --------------------------------------------------
     # Number of DDPM noise levels K used in training.
@@ -289,6 +296,12 @@ class TDPConfig(PreTrainedConfig):
                 )
             if not scale > 0:
                 raise TDPConfigError(f"`signed_log_scales['{key}']` must be > 0, got {scale}.")
+        if not (math.isfinite(self.action_deadband) and self.action_deadband >= 0):
+            raise TDPConfigError(f"`action_deadband` must be a finite value >= 0, got {self.action_deadband}.")
+        if self.action_deadband > 0 and not self.action_deadband_dims:
+            raise TDPConfigError(
+                f"`action_deadband` is {self.action_deadband} but `action_deadband_dims` names no action dimension."
+            )
         if self.inference_mode not in INFERENCE_MODES:
             raise TDPConfigError(f"`inference_mode` must be one of {INFERENCE_MODES}, got {self.inference_mode!r}.")
         if len(self.down_dims) == 0 or any(d <= 0 or d % self.n_groups for d in self.down_dims):
@@ -390,6 +403,14 @@ class TDPConfig(PreTrainedConfig):
                     f"`signed_log_features['{key}']` must list dimensions in [0, {size}) of a vector feature, "
                     f"got {dims}."
                 )
+        action_size = self.output_features[ACTION].shape[0]
+        bad = [d for d in self.action_deadband_dims if isinstance(d, bool) or not isinstance(d, int)]
+        bad += [d for d in self.action_deadband_dims if d not in bad and not 0 <= d < action_size]
+        if bad:
+            raise ValueError(
+                f"`action_deadband_dims` must list dimensions in [0, {action_size}) of '{ACTION}' "
+                f"(shape {tuple(self.output_features[ACTION].shape)}), got {self.action_deadband_dims}."
+            )
         for key, dims in self.observation_noise_dims.items():
             if key not in self.vector_features:
                 raise ValueError(

@@ -1,7 +1,7 @@
 """Pre/post-processors of TDP, built from LeRobot's own steps plus two of TDP's.
 
 Pre: rename → add batch dim (every vector key, tactile included) → device → signed log (chosen dims) →
-normalise (inputs and action). Post: unnormalise → inverse signed log → cpu.
+normalise (inputs and action). Post: unnormalise → inverse signed log → action deadband (chosen dims) → cpu.
 
 The normaliser is LeRobot's ``NormalizerProcessorStep``; what TDP changes is the statistics it is given
 (``tdp_normalization_stats``), saved with the checkpoint (``policy_preprocessor*.safetensors``):
@@ -118,6 +118,45 @@ class SignedLogProcessorStep(ProcessorStep):
             "inverse": self.inverse,
             "scales": dict(self.scales),
         }
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+@dataclass
+@ProcessorStepRegistry.register(name="tdp_action_deadband_processor")
+class ActionDeadbandProcessorStep(ProcessorStep):
+    """Executes the action's ``dims`` as exactly 0 where ``|a| < threshold`` (the action's own units, after it is
+    unnormalised); other values and dimensions pass unchanged. With no dims or a threshold of 0 it is the
+    identity, which is what TDP's post-processor holds unless ``action_deadband`` is set."""
+
+    dims: list[int] = field(default_factory=list)
+    threshold: float = 0.0
+
+    def __post_init__(self):
+        if not (np.isfinite(self.threshold) and self.threshold >= 0):
+            raise ValueError(f"ActionDeadbandProcessorStep: `threshold` must be finite and >= 0, got {self.threshold}.")
+
+    def __call__(self, transition):
+        action = transition.get(TransitionKey.ACTION)
+        if action is None or not self.dims or self.threshold == 0:
+            return transition
+        action = torch.as_tensor(action)
+        if max(self.dims) >= action.shape[-1]:
+            raise ValueError(
+                f"ActionDeadbandProcessorStep: `dims` {self.dims} do not fit an action of shape {tuple(action.shape)}."
+            )
+        new = transition.copy()
+        action = action.clone()
+        band = action[..., self.dims]  # (..., len(dims))
+        action[..., self.dims] = torch.where(band.abs() < self.threshold, torch.zeros_like(band), band)
+        new[TransitionKey.ACTION] = action
+        return new
+
+    def get_config(self) -> dict[str, Any]:
+        return {"dims": list(self.dims), "threshold": self.threshold}
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
@@ -287,5 +326,7 @@ def make_tdp_pre_post_processors(
             stats=stats,
         )
     )
+    # Always present (the identity by default), so a trained checkpoint's deadband is one edit of its json.
+    post.append(ActionDeadbandProcessorStep(dims=list(config.action_deadband_dims), threshold=config.action_deadband))
     post.append(DeviceProcessorStep(device="cpu"))
     return make_policy_processor_pipelines(input_steps=pre, output_steps=post)

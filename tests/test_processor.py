@@ -1,6 +1,8 @@
 """TDP's pre/post-processors: the statistics its normaliser gets (spread floor, per-channel tactile pooling,
 signed log), their exact inverse, and vectors LeRobot's batch step does not know."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -9,6 +11,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.processor import make_default_pre_post_processors
 
 from lerobot_tdp import TDPConfig, make_tdp_pre_post_processors
+from lerobot_tdp.configuration_tdp import TDPConfigError
 from lerobot_tdp.processor_tdp import floor_spread, pool_per_channel, signed_exp, signed_log, tdp_normalization_stats
 
 from .conftest import SMALL
@@ -178,3 +181,52 @@ def test_processors_save_and_load_with_their_steps(tmp_path):
     for key in obs:
         torch.testing.assert_close(a[key], b[key])
     torch.testing.assert_close(post(a["action"]), post2(b["action"]))
+
+
+def test_action_deadband_holds_small_commands_on_its_dims_only(tmp_path):
+    from lerobot.policies.factory import make_pre_post_processors
+
+    config = tactile_config(action_deadband_dims=[1], action_deadband=0.02)
+    pre, post = make_tdp_pre_post_processors(config, stats_of(data()))
+    action = torch.tensor([[0.005, 0.01], [0.005, -0.019], [0.3, 0.021], [-0.01, -0.5], [0.0, 0.025]])
+    normalised = pre(
+        {"observation.state": torch.zeros(5, 3), "observation.tactile": torch.zeros(5, D), "action": action}
+    )["action"]
+    executed = post(normalised)
+    # dim 1 below 0.02 in magnitude → exactly 0; at or above it, and dim 0 everywhere, as unnormalised
+    torch.testing.assert_close(executed[:, 1], torch.tensor([0.0, 0.0, 0.021, -0.5, 0.025]), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(executed[:, 0], action[:, 0], atol=1e-5, rtol=1e-5)
+    assert executed[0, 1] == 0 and executed[1, 1] == 0
+    # saved with the checkpoint's post-processor; LeRobot's overrides change it on load (json-configurable)
+    pre.save_pretrained(tmp_path)
+    post.save_pretrained(tmp_path)
+    saved = json.loads((tmp_path / "policy_postprocessor.json").read_text())
+    step = next(s for s in saved["steps"] if s["registry_name"] == "tdp_action_deadband_processor")
+    assert step["config"] == {"dims": [1], "threshold": 0.02}
+    _, wider = make_pre_post_processors(
+        config,
+        pretrained_path=str(tmp_path),
+        postprocessor_overrides={"tdp_action_deadband_processor": {"dims": [1], "threshold": 0.03}},
+    )
+    assert float(wider(normalised)[2, 1]) == 0.0
+
+
+def test_action_deadband_is_the_identity_by_default_and_checks_its_values():
+    from lerobot.processor import TransitionKey
+
+    from lerobot_tdp.processor_tdp import ActionDeadbandProcessorStep
+
+    _, post = make_tdp_pre_post_processors(tactile_config(), stats_of(data()))
+    assert any(isinstance(s, ActionDeadbandProcessorStep) for s in post.steps)
+    action = torch.tensor([[1e-4, -1e-4]])
+    assert torch.equal(ActionDeadbandProcessorStep()({TransitionKey.ACTION: action})[TransitionKey.ACTION], action)
+    with pytest.raises(ValueError, match=r"`dims` \[2\] do not fit an action of shape \(1, 2\)"):
+        ActionDeadbandProcessorStep(dims=[2], threshold=0.1)({TransitionKey.ACTION: action})
+    with pytest.raises(ValueError, match="`threshold` must be finite and >= 0, got -0.1"):
+        ActionDeadbandProcessorStep(dims=[0], threshold=-0.1)
+    with pytest.raises(ValueError, match=r"`action_deadband_dims` must list dimensions in \[0, 2\)"):
+        tactile_config(action_deadband_dims=[2], action_deadband=0.1).validate_features()
+    with pytest.raises(TDPConfigError, match="names no action dimension"):
+        tactile_config(action_deadband=0.1)
+    with pytest.raises(TDPConfigError, match="`action_deadband` must be a finite value >= 0, got nan"):
+        tactile_config(action_deadband_dims=[0], action_deadband=float("nan"))
