@@ -170,6 +170,14 @@ def warm_start(strength: float) -> list[str]:
 
 
 WARM_START = warm_start(0.25)
+# The squeeze rate (action dim 3) executed as 0 below DEADBAND a tick. Chosen from the demonstrations, not on seeds:
+# 71.7 % of their rates are 0 to within 1e-6 (holding), 0.38 % lie between that and 0.02, and the rest are responses
+# to slip (10th percentile of the positive ones 0.10) or the opening (-0.25); the creep that crushes boxes while
+# nothing slips is +0.004 ... +0.011 a tick (README, tactile step 21). An inference-time option: the same weights
+# with and without it, so the comparison pairs within each training and the spread between trainings cancels.
+DEADBAND = 0.02
+DEADBAND_OVERRIDE = {"tdp_action_deadband_processor": {"dims": [3], "threshold": DEADBAND}}
+DEADBAND_RUNS = {"tdp": "tdp_deadband", **{name: f"{name}_deadband" for name in SEED_REPLICAS.values()}}
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
@@ -184,6 +192,9 @@ VARIANTS = {
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     **{name: Variant(name, WARM_START) for name in SEED_REPLICAS.values()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
+    **{
+        name: Variant(run, WARM_START, postprocessor_overrides=DEADBAND_OVERRIDE) for run, name in DEADBAND_RUNS.items()
+    },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
@@ -321,8 +332,10 @@ SPEC = BenchmarkSpec(
     replicas={
         "tdp": ["tdp", *SEED_REPLICAS.values()],
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
+        "tdp_deadband": list(DEADBAND_RUNS.values()),  # the same trainings as "tdp", in the same order
     },
     replica_comparisons=[("tdp_rate_log", "tdp")],
+    option_comparisons=[("tdp_deadband", "tdp")],
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -37,6 +37,7 @@ from .benchmarks import (
     comparisons_table,
     eval_scores,
     markdown_table,
+    options_over_trainings_table,
     recipe_comparisons_table,
     replicas_table,
     run_cli,
@@ -105,6 +106,10 @@ class Variant:
     run: str
     eval_args: list[str] = field(default_factory=list)
     env_args: list[str] = field(default_factory=list)
+    # Post-processor step configs to change, as LeRobot's ``from_pretrained(overrides=...)`` takes them (registry
+    # name → fields), for options that live in the saved pipeline rather than the policy config (lerobot-eval
+    # takes no post-processor overrides): evaluated on a copy of the checkpoint with the edited json.
+    postprocessor_overrides: dict[str, dict] = field(default_factory=dict)
 
 
 @dataclass
@@ -132,6 +137,9 @@ class BenchmarkSpec:
     replicas: dict[str, list[str]] = field(default_factory=dict)
     # Recipe pairs (keys of ``replicas``) compared over their trainings: Welch's interval on the difference of means.
     replica_comparisons: list[tuple[str, str]] = field(default_factory=list)
+    # Inference-time options against their base over the same trainings (keys of ``replicas``, position i of both
+    # is training i): paired per seed within each training, so the spread between trainings cancels.
+    option_comparisons: list[tuple[str, str]] = field(default_factory=list)
     description: str = ""
 
 
@@ -244,6 +252,31 @@ def checkpoint_minutes(train_log: str) -> dict[int, float]:
     return minutes
 
 
+POSTPROCESSOR_JSON = "policy_postprocessor.json"
+
+
+def checkpoint_with_postprocessor(checkpoint: Path, overrides: dict[str, dict], dest: Path) -> Path:
+    """``dest``: ``checkpoint``'s files linked, its post-processor json written with each step named in
+    ``overrides`` (by registry name) updated; an override naming no step of the pipeline is an error."""
+    pipeline = json.loads((checkpoint / POSTPROCESSOR_JSON).read_text())
+    steps = {step.get("registry_name"): step for step in pipeline["steps"]}
+    missing = sorted(set(overrides) - set(steps))
+    if missing:
+        raise ValueError(
+            f"postprocessor overrides name {missing}, not steps of {checkpoint / POSTPROCESSOR_JSON}: "
+            f"{sorted(filter(None, steps))}"
+        )
+    for name, fields in overrides.items():
+        steps[name]["config"] = {**steps[name].get("config", {}), **fields}
+    shutil.rmtree(dest, ignore_errors=True)
+    dest.mkdir(parents=True)
+    for item in checkpoint.iterdir():
+        if item.name != POSTPROCESSOR_JSON:
+            (dest / item.name).symlink_to(item.resolve())
+    (dest / POSTPROCESSOR_JSON).write_text(json.dumps(pipeline, indent=2))
+    return dest
+
+
 def evaluate(
     spec: BenchmarkSpec,
     variant: str,
@@ -258,9 +291,12 @@ def evaluate(
     """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` holds the same command
     (a variant whose options changed is evaluated again)."""
     v = spec.variants[variant]
+    policy_dir = checkpoint
+    if v.postprocessor_overrides:
+        policy_dir = out.with_name(out.name + "_policy")
     cmd = [
         str(BIN / "lerobot-eval"),
-        f"--policy.path={checkpoint}",
+        f"--policy.path={policy_dir}",
         *v.eval_args,
         *env_args,
         *v.env_args,
@@ -276,11 +312,15 @@ def evaluate(
     cached = out / "scores.json"
     if cached.exists():
         scores = json.loads(cached.read_text())
-        if scores.get("command") == cmd[1:]:
+        if scores.get("command") == cmd[1:] and scores.get("postprocessor_overrides", {}) == v.postprocessor_overrides:
             return scores
     shutil.rmtree(out, ignore_errors=True)
+    if v.postprocessor_overrides:
+        checkpoint_with_postprocessor(checkpoint, v.postprocessor_overrides, policy_dir)
     scores = eval_scores(cmd, out, episodes, env=child_env())
     scores["command"] = cmd[1:]
+    if v.postprocessor_overrides:
+        scores["postprocessor_overrides"] = v.postprocessor_overrides
     if spec.episode_metrics is not None:
         for metric, values in spec.episode_metrics(
             out / "recordings", seed, episodes, [*env_args, *v.env_args]
@@ -418,6 +458,7 @@ def run_benchmark(
             "train_overrides": spec.runs[variant.run].train_args,
             "train_dataset": spec.runs[variant.run].dataset,
             "eval_overrides": variant.eval_args,
+            **({"postprocessor_overrides": variant.postprocessor_overrides} if variant.postprocessor_overrides else {}),
         }
         for condition, env_args in conditions.items():
             out = work / "eval" / f"{name}_{condition}_{tier.steps}_s{seed}_n{tier.eval_episodes}"
@@ -472,6 +513,7 @@ def run_benchmark(
         comparisons_table(pool, pairs),
         replicas_table(results, spec.replicas),
         recipe_comparisons_table(results, spec.replicas, spec.replica_comparisons),
+        options_over_trainings_table(results, spec.replicas, spec.option_comparisons),
     ]
     extra = "\n\n".join(t for t in tables if t)
     write_results(results, results_path, extra_markdown=extra)

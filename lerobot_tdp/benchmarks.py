@@ -225,7 +225,8 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
 def paired_difference(
     results: dict, a: str, b: str, condition: str, metric: str = "success", num_resamples: int = 10_000, seed: int = 0
 ) -> dict[str, float]:
-    """Mean per-episode difference a − b on the same seeds (``success`` in points of %, or ``max_reward``),
+    """Mean per-episode difference a − b on the same seeds (``success`` or ``crushed`` in points of %, or
+    ``max_reward``),
     with a 95 % paired-bootstrap interval: the seeds are resampled, each keeping both policies' outcomes.
 
         d_i = m_a(seed_i) − m_b(seed_i),  mean = Σ d_i / n,  CI = 2.5 / 97.5 percentiles of resampled means
@@ -243,7 +244,7 @@ def paired_difference(
         outcomes.append(np.asarray(episodes[metric], dtype=float))
     if len(outcomes[0]) != len(outcomes[1]):
         raise ValueError(f"'{a}' has {len(outcomes[0])} {condition} episodes, '{b}' has {len(outcomes[1])}.")
-    scale = 100.0 if metric == "success" else 1.0
+    scale = 100.0 if metric in ("success", "crushed") else 1.0
     d = (outcomes[0] - outcomes[1]) * scale  # (n,)
     resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)
     return {
@@ -251,6 +252,76 @@ def paired_difference(
         "ci95_low": float(np.percentile(resampled, 2.5)),
         "ci95_high": float(np.percentile(resampled, 97.5)),
     }
+
+
+def paired_over_trainings(
+    results: dict,
+    a: list[str],
+    b: list[str],
+    condition: str,
+    metric: str = "success",
+    num_resamples: int = 10_000,
+    seed: int = 0,
+) -> dict:
+    """An inference-time option against its base, each of several trainings evaluated both ways on the same
+    seeds: ``a[i]`` and ``b[i]`` share training i's weights. The mean per-episode difference over every training
+    and seed, with a 95 % bootstrap interval that resamples the seeds within each training (so it holds for
+    these trainings, and the spread between trainings cancels in the pairing), plus each training's own mean.
+
+        d_ij = m(a_i, seed_j) − m(b_i, seed_j),  mean = Σ_ij d_ij / (n_trainings · n_seeds)
+    """
+    if len(a) != len(b) or not a:
+        raise ValueError(f"paired_over_trainings needs one base per training, got {a} against {b}.")
+    per_training = []
+    for name_a, name_b in zip(a, b, strict=True):
+        one = paired_difference(results, name_a, name_b, condition, metric, num_resamples=1)
+        per_training.append(one["mean"])
+    scale = 100.0 if metric in ("success", "crushed") else 1.0
+    rng = np.random.default_rng(seed)
+    resampled = np.zeros(num_resamples)
+    total = 0
+    for name_a, name_b in zip(a, b, strict=True):
+        d = _episode_values(results, name_a, condition, metric) - _episode_values(results, name_b, condition, metric)
+        resampled += (d * scale)[rng.integers(0, len(d), (num_resamples, len(d)))].sum(axis=1)  # (R,)
+        total += len(d)
+    resampled /= total
+    return {
+        "mean": float(np.mean(per_training)),
+        "ci95_low": float(np.percentile(resampled, 2.5)),
+        "ci95_high": float(np.percentile(resampled, 97.5)),
+        "per_training": per_training,
+    }
+
+
+def _episode_values(results: dict, name: str, condition: str, metric: str) -> np.ndarray:
+    return np.asarray(results["policies"][name][condition]["episodes"][metric], dtype=float)
+
+
+def options_over_trainings_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
+    """Markdown rows of ``paired_over_trainings`` for (option recipe, base recipe) pairs of ``replicas`` keys whose
+    trainings are all in ``results`` (position i of both lists is training i): success, and crushes where the
+    results record them. Empty when no pair qualifies."""
+    policies = results["policies"]
+    pairs = [(a, b) for a, b in pairs if all(n in policies for n in [*replicas.get(a, []), *replicas.get(b, [])])]
+    pairs = [(a, b) for a, b in pairs if replicas.get(a)]
+    if not pairs:
+        return ""
+    metrics = [m for m in ("success", "crushed") if m in policies[replicas[pairs[0][0]][0]]["clean"]["episodes"]]
+    lines = [
+        "| option − base (the same trainings) | condition | "
+        + " | ".join(f"{m} points a − b (95 % CI; per training)" for m in metrics)
+        + " |",
+        "|---|---|" + "---|" * len(metrics),
+    ]
+    for a, b in pairs:
+        for condition in ("clean", "disturbed"):
+            cells = []
+            for metric in metrics:
+                d = paired_over_trainings(results, replicas[a], replicas[b], condition, metric)
+                each = ", ".join(f"{x:+.0f}" for x in d["per_training"])
+                cells.append(f"{d['mean']:+.1f} ({d['ci95_low']:+.1f} … {d['ci95_high']:+.1f}; {each})")
+            lines.append(f"| {a} − {b} ({len(replicas[a])} trainings) | {condition} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def comparisons_table(results: dict, pairs: list[tuple[str, str, str]]) -> str:

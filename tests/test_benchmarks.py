@@ -310,6 +310,79 @@ def test_recipes_are_compared_over_their_trainings_with_welchs_interval():
     assert recipe_comparisons_table(results, replicas, [("a", "c")]) == ""
 
 
+def test_an_inference_option_is_paired_with_its_base_within_each_training():
+    from lerobot_tdp.benchmarks import options_over_trainings_table, paired_over_trainings
+
+    def entry(success, crushed):
+        episodes = {"success": success, "crushed": crushed}
+        return {c: {"episodes": episodes} for c in ("clean", "disturbed")}
+
+    # two trainings far apart (the spread), the option +25 points of success on each, on the same four seeds
+    results = {
+        "policies": {
+            "base": entry([1, 1, 0, 0], [0, 0, 1, 1]),
+            "base_seed1": entry([1, 1, 1, 0], [0, 0, 0, 1]),
+            "opt": entry([1, 1, 1, 0], [0, 0, 0, 1]),
+            "opt_seed1": entry([1, 1, 1, 1], [0, 0, 0, 0]),
+        }
+    }
+    d = paired_over_trainings(results, ["opt", "opt_seed1"], ["base", "base_seed1"], "clean", "success")
+    assert d["mean"] == pytest.approx(25.0) and d["per_training"] == [pytest.approx(25.0), pytest.approx(25.0)]
+    assert 0.0 <= d["ci95_low"] < 25.0 < d["ci95_high"]  # no seed does worse with the option
+    crushed = paired_over_trainings(results, ["opt", "opt_seed1"], ["base", "base_seed1"], "clean", "crushed")
+    assert crushed["mean"] == pytest.approx(-25.0)
+    # the option against itself: every difference is 0, so the interval is exactly 0 despite the spread
+    zero = paired_over_trainings(results, ["base", "base_seed1"], ["base", "base_seed1"], "clean", "success")
+    assert zero == {"mean": 0.0, "ci95_low": 0.0, "ci95_high": 0.0, "per_training": [0.0, 0.0]}
+    with pytest.raises(ValueError, match="one base per training"):
+        paired_over_trainings(results, ["opt"], ["base", "base_seed1"], "clean", "success")
+
+    replicas = {"base": ["base", "base_seed1"], "opt": ["opt", "opt_seed1"], "gone": ["opt", "missing"]}
+    rows = options_over_trainings_table(results, replicas, [("opt", "base"), ("gone", "base")]).splitlines()
+    assert len(rows) == 4 and "crushed points a − b" in rows[0]  # "gone" lacks a training: left out
+    assert rows[2].startswith("| opt − base (2 trainings) | clean | +25.0 (") and "; +25, +25)" in rows[2]
+    assert options_over_trainings_table(results, replicas, [("gone", "base")]) == ""
+
+
+def test_postprocessor_overrides_evaluate_a_copy_of_the_checkpoint_with_the_edited_step(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    checkpoint = tmp_path / "pretrained_model"
+    checkpoint.mkdir()
+    (checkpoint / "model.safetensors").write_bytes(b"weights")
+    steps = [
+        {"registry_name": "unnormalizer_processor", "config": {"eps": 1e-8}},
+        {"registry_name": "tdp_action_deadband_processor", "config": {"dims": [], "threshold": 0.0}},
+    ]
+    (checkpoint / "policy_postprocessor.json").write_text(json.dumps({"name": "post", "steps": steps}))
+    override = {"tdp_action_deadband_processor": {"dims": [3], "threshold": 0.02}}
+    calls = []
+
+    def fake_eval_scores(cmd, out, episodes, env=None):
+        calls.append(cmd)
+        out.mkdir(parents=True, exist_ok=True)
+        return {"pc_success": 50.0, "episodes": {"success": [True, False]}}
+
+    monkeypatch.setattr(benchmark_runner, "eval_scores", fake_eval_scores)
+    bench = _load_example("benchmark_pusht")
+    spec = copy.deepcopy(bench.make_spec("state"))
+    spec.variants["tdp"] = benchmark_runner.Variant("tdp", postprocessor_overrides=override)
+    tier = spec.tiers["smoke"]
+    out = tmp_path / "eval" / "tdp_clean"
+    scores = benchmark_runner.evaluate(spec, "tdp", "clean", [], checkpoint, tier, 2, 50000, out)
+    policy_dir = Path(next(a for a in calls[0] if a.startswith("--policy.path=")).split("=", 1)[1])
+    assert policy_dir != checkpoint and (policy_dir / "model.safetensors").read_bytes() == b"weights"
+    edited = json.loads((policy_dir / "policy_postprocessor.json").read_text())["steps"]
+    assert edited[1]["config"] == {"dims": [3], "threshold": 0.02} and edited[0] == steps[0]
+    assert json.loads((checkpoint / "policy_postprocessor.json").read_text())["steps"] == steps  # untouched
+    assert scores["postprocessor_overrides"] == override
+    benchmark_runner.evaluate(spec, "tdp", "clean", [], checkpoint, tier, 2, 50000, out)
+    assert len(calls) == 1  # reused
+    spec.variants["tdp"] = benchmark_runner.Variant("tdp", postprocessor_overrides={"nope_processor": {}})
+    with pytest.raises(ValueError, match=r"name \['nope_processor'\], not steps of"):
+        benchmark_runner.evaluate(spec, "tdp", "clean", [], checkpoint, tier, 2, 50000, out)
+
+
 def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(tmp_path):
     from lerobot_tdp.benchmark_runner import SEEDS, comparison_pool
 
