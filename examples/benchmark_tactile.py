@@ -176,8 +176,20 @@ WARM_START = warm_start(0.25)
 # nothing slips is +0.004 ... +0.011 a tick (README, tactile step 21). An inference-time option: the same weights
 # with and without it, so the comparison pairs within each training and the spread between trainings cancels.
 DEADBAND = 0.02
-DEADBAND_OVERRIDE = {"tdp_action_deadband_processor": {"dims": [3], "threshold": DEADBAND}}
-DEADBAND_RUNS = {"tdp": "tdp_deadband", **{name: f"{name}_deadband" for name in SEED_REPLICAS.values()}}
+WIDER_DEADBAND = 0.05  # 0.97 % of the demonstrations' rates lie between 1e-6 and 0.05 (validation only)
+
+
+def deadband(threshold: float) -> dict[str, dict]:
+    return {"tdp_action_deadband_processor": {"dims": [3], "threshold": threshold}}
+
+
+def deadband_runs(suffix: str) -> dict[str, str]:
+    """`tdp`'s three trainings → the names of their variants with a deadband."""
+    return {"tdp": f"tdp_{suffix}", **{name: f"{name}_{suffix}" for name in SEED_REPLICAS.values()}}
+
+
+DEADBAND_RUNS = deadband_runs("deadband")
+WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
@@ -193,7 +205,12 @@ VARIANTS = {
     **{name: Variant(name, WARM_START) for name in SEED_REPLICAS.values()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
-        name: Variant(run, WARM_START, postprocessor_overrides=DEADBAND_OVERRIDE) for run, name in DEADBAND_RUNS.items()
+        name: Variant(run, WARM_START, postprocessor_overrides=deadband(DEADBAND))
+        for run, name in DEADBAND_RUNS.items()
+    },
+    **{
+        name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
+        for run, name in WIDER_DEADBAND_RUNS.items()
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
@@ -333,9 +350,14 @@ SPEC = BenchmarkSpec(
         "tdp": ["tdp", *SEED_REPLICAS.values()],
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
         "tdp_deadband": list(DEADBAND_RUNS.values()),  # the same trainings as "tdp", in the same order
+        f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
     },
     replica_comparisons=[("tdp_rate_log", "tdp")],
-    option_comparisons=[("tdp_deadband", "tdp")],
+    option_comparisons=[
+        ("tdp_deadband", "tdp"),
+        (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
+        (f"tdp_deadband{WIDER_DEADBAND}", "tdp_deadband"),
+    ],
     episode_metrics=crushed_episodes,
     description=__doc__,
 )

@@ -30,6 +30,8 @@ TDP_CARD_FIELDS = (
     "signed_log_features",
     "signed_log_scale",
     "signed_log_scales",
+    "action_deadband_dims",
+    "action_deadband",
 )
 
 

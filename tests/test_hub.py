@@ -79,6 +79,13 @@ def test_card_shows_eval_results_when_known():
     card = str(build_model_card(config, "local/pusht", eval_results=overall))
     assert "| 50 | 62.0 | 0.851 | 71.25 |" in card
     assert "<hf_user>/<policy_repo_id>" in card  # no repo id yet: a placeholder, not a wrong name
+    assert "Action deadband" not in card
+
+
+def test_card_names_an_action_deadband_when_set():
+    config = small_config(STATE_FEATURES, action_deadband_dims=[1], action_deadband=0.02)
+    card = str(build_model_card(config, "local/pusht"))
+    assert "| Action deadband (executed as 0 below) | dims [1]: 0.02 |" in card
 
 
 def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(fake_hub, tiny_state_dataset, tmp_path):
