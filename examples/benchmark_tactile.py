@@ -1,7 +1,7 @@
 """Does touch help, and does TDP beat Diffusion Policy given the same touch? The tactile grasp task, through the
 real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
-    python examples/benchmark_tactile.py --tier=cpu          # 5 variants, 100 seeds x 2 (~3 h on 2 cores, resumable)
+    python examples/benchmark_tactile.py --tier=cpu          # 6 variants, 100 seeds x 2 (~3 h on 2 cores, resumable)
     python examples/benchmark_tactile.py --tier=cpu_long     # 12k steps, curve at 4k / 8k (resumable)
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
@@ -11,10 +11,12 @@ slip gain, without recovery perturbations), steps, batch, seed, LR schedule and 
 
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
   encoder, signed-log squeeze state, one observation step with the hand's velocity and the commanded squeeze
-  hidden by training noise, warm-started boundary init); ``tdp_ddim2`` is the same checkpoint with the paper's
-  init (DDIM-2 from noise at every chunk boundary); ``tdp_hand_motion`` is the previous default (two observation
-  steps, nothing hidden);
-- ``tdp_no_tactile``: the same, trained blind (``--policy.drop_input_features='["observation.tactile"]'``);
+  hidden by training noise, warm-started boundary init, the squeeze rate executed as 0 below 0.02 a tick);
+  ``tdp_no_deadband`` is the same checkpoint without that deadband (README, tactile step 21), ``tdp_ddim2`` with the
+  paper's init (DDIM-2 from noise at every chunk boundary); ``tdp_hand_motion`` is an earlier default (two
+  observation steps, nothing hidden);
+- ``tdp_no_tactile``: the same (deadband included), trained blind
+  (``--policy.drop_input_features='["observation.tactile"]'``);
 - ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
   and images, so it trains on a copy of the data with the tactile vector appended to the box position in
   ``observation.environment_state`` (``lerobot-tdp-convert``, per-channel statistics as TDP's) and is evaluated
@@ -184,15 +186,19 @@ def deadband(threshold: float) -> dict[str, dict]:
 
 
 def deadband_runs(suffix: str) -> dict[str, str]:
-    """`tdp`'s three trainings → the names of their variants with a deadband."""
+    """`tdp`'s three trainings → the names of their variants ``<training>_<suffix>``."""
     return {"tdp": f"tdp_{suffix}", **{name: f"{name}_{suffix}" for name in SEED_REPLICAS.values()}}
 
 
-DEADBAND_RUNS = deadband_runs("deadband")
+# The default since step 21 (chosen on validation seeds): `tdp`, its blind twin, its paper-init twin and its seed
+# replicas execute the squeeze rate with the deadband; `tdp_no_deadband` is `tdp`'s checkpoint without it, the base
+# every earlier lever (step 15 and later) was measured against.
+HOLD = deadband(DEADBAND)
+NO_DEADBAND_RUNS = deadband_runs("no_deadband")
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
-    "tdp": Variant("tdp", WARM_START),
-    "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START),
+    "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),
+    "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START, postprocessor_overrides=HOLD),
     "tdp_recovery": Variant("tdp_recovery", WARM_START),
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
@@ -202,12 +208,9 @@ VARIANTS = {
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
-    **{name: Variant(name, WARM_START) for name in SEED_REPLICAS.values()},
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
+    **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
-    **{
-        name: Variant(run, WARM_START, postprocessor_overrides=deadband(DEADBAND))
-        for run, name in DEADBAND_RUNS.items()
-    },
     **{
         name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
         for run, name in WIDER_DEADBAND_RUNS.items()
@@ -228,7 +231,7 @@ VARIANTS = {
     "tdp_no_hand_motion_ws0.5": Variant("tdp_no_hand_motion", warm_start(0.5)),
     "tdp_no_hand_motion_ddim10": Variant("tdp_no_hand_motion", ["--policy.num_inference_steps=10"]),
     "tdp_no_hand_motion_stream_only": Variant("tdp_no_hand_motion", ["--policy.inference_mode=stream_only"]),
-    "tdp_ddim2": Variant("tdp"),  # the paper's init: DDIM-2 from noise at every boundary
+    "tdp_ddim2": Variant("tdp", postprocessor_overrides=HOLD),  # the paper's init: DDIM-2 from noise at each boundary
     "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
     "diffusion": Variant("diffusion", DP_DDIM10),
@@ -241,26 +244,28 @@ VARIANTS = {
 }
 # README, tactile step 15: each lever against the crushes, paired on both conditions
 STEP_15_PAIRS = [
-    ("tdp_k10", "tdp"),
-    *[(f"tdp_sigma{s}", "tdp") for s in SIGMA0S],
+    ("tdp_k10", "tdp_no_deadband"),
+    *[(f"tdp_sigma{s}", "tdp_no_deadband") for s in SIGMA0S],
     ("tdp_sigma0.3_stream_only", "tdp_stream_only"),
-    *[(f"tdp_sigma{s}_stream_only", "tdp") for s in SIGMA0S],
-    ("tdp_sigma0.3_ddim2", "tdp"),
-    *[(f"tdp_ws{s}", "tdp") for s in (0.1, 0.05, 0.35, 0.5)],
-    ("tdp_n4", "tdp"),
-    ("tdp_n6", "tdp"),
-    ("tdp_stream_only", "tdp"),
-    ("tdp_past_success", "tdp"),
-    ("tdp_easing", "tdp"),
-    ("tdp_easing0.002", "tdp"),
+    *[(f"tdp_sigma{s}_stream_only", "tdp_no_deadband") for s in SIGMA0S],
+    ("tdp_sigma0.3_ddim2", "tdp_no_deadband"),
+    *[(f"tdp_ws{s}", "tdp_no_deadband") for s in (0.1, 0.05, 0.35, 0.5)],
+    ("tdp_n4", "tdp_no_deadband"),
+    ("tdp_n6", "tdp_no_deadband"),
+    ("tdp_stream_only", "tdp_no_deadband"),
+    ("tdp_past_success", "tdp_no_deadband"),
+    ("tdp_easing", "tdp_no_deadband"),
+    ("tdp_easing0.002", "tdp_no_deadband"),
     ("tdp_easing0.002", "tdp_easing"),
-    *[(name, "tdp") for name in SEED_REPLICAS.values()],
-    ("tdp_rate_log", "tdp"),
+    *[(name, "tdp_no_deadband") for name in list(NO_DEADBAND_RUNS.values())[1:]],
+    ("tdp_rate_log", "tdp_no_deadband"),
 ]
 COMPARISONS = [
+    # the default against its blind twin, its paper init and LeRobot's DP (all with the deadband where TDP);
+    # training-side levers against the checkpoint without it (their base when they were measured)
     ("tdp", "tdp_no_tactile", "clean"),
-    ("tdp", "tdp_expert_v0", "clean"),
-    ("tdp", "tdp_expert_v0", "disturbed"),
+    ("tdp_no_deadband", "tdp_expert_v0", "clean"),
+    ("tdp_no_deadband", "tdp_expert_v0", "disturbed"),
     ("tdp", "tdp_ddim2", "clean"),
     *[(a, b, condition) for a, b in STEP_15_PAIRS for condition in ("clean", "disturbed")],
     ("tdp", "tdp_ddim2", "disturbed"),
@@ -274,10 +279,10 @@ COMPARISONS = [
     ("tdp_conv", "tdp_mlp", "clean"),
     ("tdp_pca", "tdp_mlp", "clean"),
     ("tdp_hand_motion", "tdp_linear_state_force", "clean"),
-    ("tdp", "tdp_hand_motion", "clean"),
-    ("tdp", "tdp_hand_motion", "disturbed"),
-    ("tdp", "tdp_no_hand_motion", "clean"),
-    ("tdp", "tdp_no_hand_motion", "disturbed"),
+    ("tdp_no_deadband", "tdp_hand_motion", "clean"),
+    ("tdp_no_deadband", "tdp_hand_motion", "disturbed"),
+    ("tdp_no_deadband", "tdp_no_hand_motion", "clean"),
+    ("tdp_no_deadband", "tdp_no_hand_motion", "disturbed"),
     ("tdp_no_hand_motion", "tdp_hand_motion", "clean"),
     ("tdp_no_hand_motion", "tdp_hand_motion", "disturbed"),
     ("tdp_recovery", "tdp_hand_motion", "clean"),
@@ -331,7 +336,7 @@ SPEC = BenchmarkSpec(
     dataset_repo_id="local/tactile_grasp_state",
     runs=RUNS,
     variants=VARIANTS,
-    default_variants=["tdp", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"],
+    default_variants=["tdp", "tdp_no_deadband", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"],
     conditions=conditions,
     tiers=TIERS,
     comparisons=COMPARISONS,
@@ -348,15 +353,16 @@ SPEC = BenchmarkSpec(
     train_common=matched_train_args,
     replicas={
         "tdp": ["tdp", *SEED_REPLICAS.values()],
-        "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
-        "tdp_deadband": list(DEADBAND_RUNS.values()),  # the same trainings as "tdp", in the same order
+        # the same trainings as "tdp", in the same order
+        "tdp_no_deadband": list(NO_DEADBAND_RUNS.values()),
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
+        "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
     },
-    replica_comparisons=[("tdp_rate_log", "tdp")],
+    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband")],
     option_comparisons=[
-        ("tdp_deadband", "tdp"),
+        ("tdp", "tdp_no_deadband"),
+        (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
-        (f"tdp_deadband{WIDER_DEADBAND}", "tdp_deadband"),
     ],
     episode_metrics=crushed_episodes,
     description=__doc__,

@@ -238,14 +238,27 @@ def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_pa
         args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
         assert [a for a in args if a not in base] == [f"--seed={seed}"]
         assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants["tdp"].eval_args
-        assert (name, "tdp", "clean") in spec.comparisons and (name, "tdp", "disturbed") in spec.comparisons
-        assert name in spec.replicas["tdp"]
-    for recipe, names in spec.replicas.items():  # a recipe's replicas share its flags but the seed, run by run
-        recipe_args = train_args(spec, spec.runs[recipe], tier, tmp_path, tmp_path)
+        bare = f"{name}_no_deadband"  # the same checkpoint without the deadband, against tdp's
+        assert (bare, "tdp_no_deadband", "clean") in spec.comparisons
+        assert name in spec.replicas["tdp"] and bare in spec.replicas["tdp_no_deadband"]
+    # a recipe's replicas: the same training flags but the seed, and the same inference options, variant by variant
+    for names in spec.replicas.values():
+        first = spec.variants[names[0]]
+        recipe_args = train_args(spec, spec.runs[first.run], tier, tmp_path, tmp_path)
         for name in names[1:]:
-            args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
-            assert [a for a in args if a not in recipe_args] == [f"--seed={spec.runs[name].seed}"], name
+            variant = spec.variants[name]
+            args = train_args(spec, spec.runs[variant.run], tier, tmp_path, tmp_path)
+            assert [a for a in args if a not in recipe_args] == [f"--seed={spec.runs[variant.run].seed}"], name
+            assert (variant.eval_args, variant.postprocessor_overrides) == (
+                first.eval_args,
+                first.postprocessor_overrides,
+            ), name
     assert all(a in spec.replicas and b in spec.replicas for a, b in spec.replica_comparisons)
+    # an inference option and its base: position i of both is training i
+    for a, b in spec.option_comparisons:
+        assert [spec.variants[n].run for n in spec.replicas[a]] == [spec.variants[n].run for n in spec.replicas[b]]
+    assert spec.variants["tdp"].postprocessor_overrides["tdp_action_deadband_processor"]["dims"] == [3]
+    assert spec.variants["tdp_no_deadband"].postprocessor_overrides == {}
 
 
 def test_spread_between_trainings_is_the_mean_and_range_over_the_replicas_present():
