@@ -58,10 +58,12 @@ TIERS = {
         num_workers=8,
     ),
 }
-# The image tier: the same demos and schedule, the budget of two CPU cores (ResNet-18 per camera, crop 84).
+# The image tier: the same demos and schedule, the budget of two CPU cores (ResNet-18 per camera, crop 84). Sized
+# from a probe on 2 cores (README, image Push-T): a training step at batch 32 takes 1.78 s for TDP and 1.87 s for DP,
+# so 1,500 steps are ~45 + ~47 min, leaving ~55 min of the 2.5 h for collection (3 min) and the evaluations.
 IMAGE_TIERS = {
     "smoke": TIERS["smoke"],
-    "cpu": Tier(episodes=100, steps=3000, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
+    "cpu": Tier(episodes=100, steps=1500, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
     "gpu": Tier(
         episodes=200,
         steps=6000,
