@@ -3,6 +3,7 @@ the loss terms reaching Weights & Biases in offline mode."""
 
 import glob
 import os
+import socket
 import subprocess
 
 import pytest
@@ -33,6 +34,12 @@ def tiny_tactile_dataset(tmp_path_factory):
     )
 
 
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
 @pytest.mark.parametrize("mode", ["state", "image", "tactile"])
 def test_two_process_ddp_training(mode, request, tmp_path):
     dataset = request.getfixturevalue(
@@ -40,12 +47,21 @@ def test_two_process_ddp_training(mode, request, tmp_path):
     )
     # accelerate 1.x runs a single process for `--cpu`; `--multi_gpu` on a machine without visible GPUs
     # starts torchrun workers that use the CPU (gloo backend).
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "CUDA_VISIBLE_DEVICES": ""}
+    # One thread per process and a port of its own: the suite's other worker shares the cores (pytest-xdist), and
+    # once the image run hung for 600 s beside it on the default rendezvous port (it takes ~15 s alone).
+    env = {
+        **os.environ,
+        "HF_HUB_OFFLINE": "1",
+        "HF_DATASETS_OFFLINE": "1",
+        "CUDA_VISIBLE_DEVICES": "",
+        "OMP_NUM_THREADS": "1",
+    }
     cmd = [
         str(BIN / "accelerate"),
         "launch",
         "--multi_gpu",
         "--num_processes=2",
+        f"--main_process_port={_free_port()}",
         "--num_machines=1",
         "--mixed_precision=no",
         "--dynamo_backend=no",
@@ -60,7 +76,7 @@ def test_two_process_ddp_training(mode, request, tmp_path):
         "--log_freq=1",
         "--save_freq=3",
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env, check=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, check=False)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0, log[-4000:]
     assert "Effective batch size: 2 x 2 = 4" in log, "two processes must share the batch"
