@@ -3,6 +3,7 @@ the loss terms reaching Weights & Biases in offline mode."""
 
 import glob
 import os
+import signal
 import socket
 import subprocess
 
@@ -38,6 +39,21 @@ def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
+
+
+def _run_in_own_group(cmd: list[str], env: dict, timeout: float) -> tuple[int, str]:
+    """Run ``cmd`` in a session of its own; on timeout kill the whole group (accelerate's workers too, which
+    otherwise outlive it waiting on each other) and fail with the output so far."""
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True
+    )
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        pytest.fail(f"{cmd[:3]} ran past {timeout} s; its process group was killed. Output:\n{out[-4000:]}")
+    return proc.returncode, out
 
 
 @pytest.mark.parametrize("mode", ["state", "image", "tactile"])
@@ -76,9 +92,8 @@ def test_two_process_ddp_training(mode, request, tmp_path):
         "--log_freq=1",
         "--save_freq=3",
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, check=False)
-    log = proc.stdout + proc.stderr
-    assert proc.returncode == 0, log[-4000:]
+    returncode, log = _run_in_own_group(cmd, env, timeout=300)
+    assert returncode == 0, log[-4000:]
     assert "Effective batch size: 2 x 2 = 4" in log, "two processes must share the batch"
     # LeRobot wraps the policy in DDP with find_unused_parameters=True; DDP reports that every parameter got
     # a gradient (all of TDP's modules take part in both loss terms).
