@@ -222,15 +222,8 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
     }
 
 
-def paired_difference(
-    results: dict, a: str, b: str, condition: str, metric: str = "success", num_resamples: int = 10_000, seed: int = 0
-) -> dict[str, float]:
-    """Mean per-episode difference a − b on the same seeds (``success`` or ``crushed`` in points of %, or
-    ``max_reward``),
-    with a 95 % paired-bootstrap interval: the seeds are resampled, each keeping both policies' outcomes.
-
-        d_i = m_a(seed_i) − m_b(seed_i),  mean = Σ d_i / n,  CI = 2.5 / 97.5 percentiles of resampled means
-    """
+def episode_differences(results: dict, a: str, b: str, condition: str, metric: str) -> np.ndarray:
+    """Per-episode m_a − m_b on the same seeds (n,), ``success`` / ``crushed`` in points of %."""
     outcomes = []
     for name in (a, b):
         episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
@@ -245,7 +238,19 @@ def paired_difference(
     if len(outcomes[0]) != len(outcomes[1]):
         raise ValueError(f"'{a}' has {len(outcomes[0])} {condition} episodes, '{b}' has {len(outcomes[1])}.")
     scale = 100.0 if metric in ("success", "crushed") else 1.0
-    d = (outcomes[0] - outcomes[1]) * scale  # (n,)
+    return (outcomes[0] - outcomes[1]) * scale
+
+
+def paired_difference(
+    results: dict, a: str, b: str, condition: str, metric: str = "success", num_resamples: int = 10_000, seed: int = 0
+) -> dict[str, float]:
+    """Mean per-episode difference a − b on the same seeds (``success`` or ``crushed`` in points of %, or
+    ``max_reward``),
+    with a 95 % paired-bootstrap interval: the seeds are resampled, each keeping both policies' outcomes.
+
+        d_i = m_a(seed_i) − m_b(seed_i),  mean = Σ d_i / n,  CI = 2.5 / 97.5 percentiles of resampled means
+    """
+    d = episode_differences(results, a, b, condition, metric)  # (n,)
     resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)
     return {
         "mean": float(d.mean()),
@@ -272,17 +277,12 @@ def paired_over_trainings(
     """
     if len(a) != len(b) or not a:
         raise ValueError(f"paired_over_trainings needs one base per training, got {a} against {b}.")
-    per_training = []
-    for name_a, name_b in zip(a, b, strict=True):
-        one = paired_difference(results, name_a, name_b, condition, metric, num_resamples=1)
-        per_training.append(one["mean"])
-    scale = 100.0 if metric in ("success", "crushed") else 1.0
     rng = np.random.default_rng(seed)
-    resampled = np.zeros(num_resamples)
-    total = 0
+    per_training, resampled, total = [], np.zeros(num_resamples), 0
     for name_a, name_b in zip(a, b, strict=True):
-        d = _episode_values(results, name_a, condition, metric) - _episode_values(results, name_b, condition, metric)
-        resampled += (d * scale)[rng.integers(0, len(d), (num_resamples, len(d)))].sum(axis=1)  # (R,)
+        d = episode_differences(results, name_a, name_b, condition, metric)  # (n,)
+        per_training.append(float(d.mean()))
+        resampled += d[rng.integers(0, len(d), (num_resamples, len(d)))].sum(axis=1)  # (R,)
         total += len(d)
     resampled /= total
     return {
@@ -291,10 +291,6 @@ def paired_over_trainings(
         "ci95_high": float(np.percentile(resampled, 97.5)),
         "per_training": per_training,
     }
-
-
-def _episode_values(results: dict, name: str, condition: str, metric: str) -> np.ndarray:
-    return np.asarray(results["policies"][name][condition]["episodes"][metric], dtype=float)
 
 
 def options_over_trainings_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:

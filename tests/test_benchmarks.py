@@ -357,6 +357,21 @@ def test_an_inference_option_is_paired_with_its_base_within_each_training():
     assert options_over_trainings_table(results, replicas, [("gone", "base")]) == ""
 
 
+def _record_evaluations(monkeypatch) -> list:
+    """lerobot-eval replaced by a stub that records each command and scores 1 of 2 episodes."""
+    from lerobot_tdp import benchmark_runner
+
+    calls = []
+
+    def fake_eval_scores(cmd, out, episodes, env=None):
+        calls.append(cmd)
+        out.mkdir(parents=True, exist_ok=True)
+        return {"pc_success": 50.0, "episodes": {"success": [True, False]}}
+
+    monkeypatch.setattr(benchmark_runner, "eval_scores", fake_eval_scores)
+    return calls
+
+
 def test_postprocessor_overrides_evaluate_a_copy_of_the_checkpoint_with_the_edited_step(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
@@ -369,14 +384,7 @@ def test_postprocessor_overrides_evaluate_a_copy_of_the_checkpoint_with_the_edit
     ]
     (checkpoint / "policy_postprocessor.json").write_text(json.dumps({"name": "post", "steps": steps}))
     override = {"tdp_action_deadband_processor": {"dims": [3], "threshold": 0.02}}
-    calls = []
-
-    def fake_eval_scores(cmd, out, episodes, env=None):
-        calls.append(cmd)
-        out.mkdir(parents=True, exist_ok=True)
-        return {"pc_success": 50.0, "episodes": {"success": [True, False]}}
-
-    monkeypatch.setattr(benchmark_runner, "eval_scores", fake_eval_scores)
+    calls = _record_evaluations(monkeypatch)
     bench = _load_example("benchmark_pusht")
     spec = copy.deepcopy(bench.make_spec("state"))
     spec.variants["tdp"] = benchmark_runner.Variant("tdp", postprocessor_overrides=override)
@@ -443,14 +451,7 @@ def test_a_finished_run_is_reused_only_with_the_flags_it_was_trained_with(tmp_pa
 def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
-    calls = []
-
-    def fake_eval_scores(cmd, out, episodes, env=None):
-        calls.append(cmd)
-        out.mkdir(parents=True, exist_ok=True)
-        return {"pc_success": 50.0, "episodes": {"success": [True, False]}}
-
-    monkeypatch.setattr(benchmark_runner, "eval_scores", fake_eval_scores)
+    calls = _record_evaluations(monkeypatch)
     bench = _load_example("benchmark_pusht")
     spec = copy.deepcopy(bench.make_spec("state"))
     tier = spec.tiers["smoke"]
