@@ -1,7 +1,7 @@
 """Does touch help, and does TDP beat Diffusion Policy given the same touch? The tactile grasp task, through the
 real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
-    python examples/benchmark_tactile.py --tier=cpu          # 6 variants, 100 seeds x 2 (~3 h on 2 cores, resumable)
+    python examples/benchmark_tactile.py --tier=cpu          # 6 variants, 100 seeds x 2 (2 h 20 min on 2 cores)
     python examples/benchmark_tactile.py --tier=cpu_long     # 12k steps, curve at 4k / 8k (resumable)
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
