@@ -223,7 +223,7 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
 
 
 def episode_differences(results: dict, a: str, b: str, condition: str, metric: str) -> np.ndarray:
-    """Per-episode m_a − m_b on the same seeds (n,), ``success`` / ``crushed`` in points of %."""
+    """Per-episode m_a − m_b on the same seeds (n,): ``success`` / ``crushed`` in points of %, ``max_reward`` as is."""
     outcomes = []
     for name in (a, b):
         episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
