@@ -108,6 +108,10 @@ EASING = ['--expert_options={"ease_rate": 0.005}']
 # ... and eased 2.5 times more gently (0.2 % a tick), so that the squeeze still sits above the force that just holds
 # the box when the pull comes (README, step 17).
 EASING_GENTLE = ['--expert_options={"ease_rate": 0.002}']
+# Twice the demonstrations (seeds 0-599, the tier's 300 and 300 more), the same steps: the spread between trainings
+# of one recipe is as large as every lever (README, tactile steps 17-19), and more data is the usual cure for a
+# behaviour-cloning policy's variance; the crushes come from states near lift-off that a few demonstrations show.
+MORE_DEMOS = ["--num_episodes=600"]
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -130,6 +134,7 @@ SIGMA0S = (0.2, 0.3)
 TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every other run trains with
 SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s recipe at those seeds
 RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
+DEMOS600_REPLICAS = {seed: f"tdp_demos600_seed{seed}" for seed in TRAIN_SEEDS}
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -155,6 +160,9 @@ RUNS = {
     # the squeeze rate resolved near 0 (signed log, above), three trainings to compare with `tdp`'s three
     "tdp_rate_log": Run("tdp", [*RATE_LOG, *NO_COPYCAT]),
     **{name: Run("tdp", [*RATE_LOG, *NO_COPYCAT], seed=seed) for seed, name in RATE_LOG_REPLICAS.items()},
+    # twice the demonstrations, three trainings to compare with `tdp`'s three
+    "tdp_demos600": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="demos600"),
+    **{name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="demos600", seed=s) for s, name in DEMOS600_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -209,6 +217,10 @@ VARIANTS = {
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
+    **{
+        name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
+        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
+    },
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -349,6 +361,7 @@ SPEC = BenchmarkSpec(
         "past_success": PAST_SUCCESS,
         "easing": EASING,
         "easing0.002": EASING_GENTLE,
+        "demos600": MORE_DEMOS,
     },
     train_common=matched_train_args,
     replicas={
@@ -357,8 +370,9 @@ SPEC = BenchmarkSpec(
         "tdp_no_deadband": list(NO_DEADBAND_RUNS.values()),
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
+        "tdp_demos600": ["tdp_demos600", *DEMOS600_REPLICAS.values()],
     },
-    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband")],
+    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),

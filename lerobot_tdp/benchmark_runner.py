@@ -124,8 +124,9 @@ class BenchmarkSpec:
     tiers: dict[str, Tier]
     comparisons: list[tuple[str, str, str]] = field(default_factory=list)
     derived_datasets: dict[str, Callable[[Path, Path], None]] = field(default_factory=dict)  # name → (src, dst)
-    # Further collections of the same seeds and episode count, each with its own extra lerobot-tdp-collect flags
-    # (e.g. recovery perturbations): name → flags. Collected into <work>/data_<name> when a chosen run needs it.
+    # Further collections from seed 0, each with its own extra lerobot-tdp-collect flags (e.g. recovery
+    # perturbations; ``--num_episodes=N`` for more seeds than the tier's): name → flags. Collected into
+    # <work>/data_<name> when a chosen run needs it.
     extra_collections: dict[str, list[str]] = field(default_factory=dict)
     # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes, the
     # condition's env flags) → {metric: [value per episode]}; each metric's mean (in %) joins the scores as
@@ -333,12 +334,14 @@ def evaluate(
 
 
 def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
-    """Collect ``tier.episodes`` demonstrations from seed 0 into ``root`` unless a finished collection made with
-    the same settings is there (one made otherwise is an error, not silently reused)."""
+    """Collect ``tier.episodes`` demonstrations (or the ``--num_episodes`` that ``collect_args`` names, for an extra
+    collection of more seeds) from seed 0 into ``root`` unless a finished collection made with the same settings is
+    there (one made otherwise is an error, not silently reused)."""
+    own_count = any(a.startswith("--num_episodes=") for a in collect_args)
     cmd = [
         str(BIN / "lerobot-tdp-collect"),
         *collect_args,
-        f"--num_episodes={tier.episodes}",
+        *([] if own_count else [f"--num_episodes={tier.episodes}"]),
         "--seed=0",
         f"--root={root}",
         "--num_workers=2",
