@@ -186,6 +186,7 @@ WARM_START = warm_start(0.25)
 # nothing slips is +0.004 ... +0.011 a tick (README, tactile step 21). An inference-time option: the same weights
 # with and without it, so the comparison pairs within each training and the spread between trainings cancels.
 DEADBAND = 0.02
+WARM_START_STEPS = (3, 4)  # denoising steps of the warm start, beside the default 2 (validation only)
 WIDER_DEADBAND = 0.05  # 0.97 % of the demonstrations' rates lie between 1e-6 and 0.05 (validation only)
 
 
@@ -226,6 +227,14 @@ VARIANTS = {
     **{
         name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
         for run, name in WIDER_DEADBAND_RUNS.items()
+    },
+    # the warm start's re-noised action denoised in more steps over [0.25·T, 0] than the default 2 (validation)
+    **{
+        f"{name}_steps{n}": Variant(
+            name, [*WARM_START, f"--policy.num_inference_steps={n}"], postprocessor_overrides=HOLD
+        )
+        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
+        for n in WARM_START_STEPS
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
@@ -371,12 +380,17 @@ SPEC = BenchmarkSpec(
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
         "tdp_demos600": ["tdp_demos600", *DEMOS600_REPLICAS.values()],
+        **{
+            f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]]
+            for n in WARM_START_STEPS
+        },
     },
     replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
+        *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
     ],
     episode_metrics=crushed_episodes,
     description=__doc__,

@@ -537,6 +537,13 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_recovery"])
     assert len(collected) == 2  # a finished collection is reused
 
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_demos600_seed1001"])
+    assert collected[-1][0] == "data_demos600" and datasets["demos600"] == tmp_path / "data_demos600"
+    counts = [a for a in collected[-1][1] if a.startswith("--num_episodes=")]
+    assert counts == ["--num_episodes=600"]  # its own count, not the tier's as well
+    benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_demos600"])
+    assert len(collected) == 3  # reused: the recorded 600 episodes match the count it asks for
+
 
 def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):
     from lerobot_tdp.benchmark_runner import merge_with_previous
