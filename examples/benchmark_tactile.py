@@ -186,7 +186,7 @@ WARM_START = warm_start(0.25)
 # nothing slips is +0.004 ... +0.011 a tick (README, tactile step 21). An inference-time option: the same weights
 # with and without it, so the comparison pairs within each training and the spread between trainings cancels.
 DEADBAND = 0.02
-WARM_START_STEPS = (3, 4)  # denoising steps of the warm start, beside the default 2 (validation only)
+WARM_START_STEPS = (1, 3, 4)  # denoising steps of the warm start, beside the default 2 (validation only)
 WIDER_DEADBAND = 0.05  # 0.97 % of the demonstrations' rates lie between 1e-6 and 0.05 (validation only)
 
 
@@ -228,7 +228,8 @@ VARIANTS = {
         name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
         for run, name in WIDER_DEADBAND_RUNS.items()
     },
-    # the warm start's re-noised action denoised in more steps over [0.25·T, 0] than the default 2 (validation)
+    # the warm start's re-noised action denoised in another number of steps than the default 2 (validation): 1 step is
+    # its x0 prediction from t = 24; 3 and 4 steps denoise [24, 16, 7] and [24, 18, 11, 5] instead of [24, 11]
     **{
         f"{name}_steps{n}": Variant(
             name, [*WARM_START, f"--policy.num_inference_steps={n}"], postprocessor_overrides=HOLD
