@@ -77,6 +77,8 @@ IMAGE_TIERS = {
     ),
 }
 
+IMAGE_DEFAULT = ["tdp", "diffusion"]
+
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
@@ -224,14 +226,21 @@ def make_spec(obs: str) -> BenchmarkSpec:
     )
 
 
+def with_default_policies(obs: str, args: list[str]) -> list[str]:
+    """``args`` with the tier's default ``--policies`` added where they name none (image and long tiers)."""
+    if any(a.startswith("--policies") for a in args):
+        return args
+    if obs == "image":
+        # The two policies the tier compares: an image evaluation of 100 batched episodes takes ~9 min on 2 cores
+        # (TDP encodes a frame every tick; README, image Push-T), so the re-planning variants (tdp_ddim10,
+        # diffusion_n4) would take the tier past its 2.5 h. They stay one --policies away.
+        return [*args, f"--policies={','.join(IMAGE_DEFAULT)}"]
+    tier = next((a.split("=", 1)[1] for a in args if a.startswith("--tier=")), "cpu")
+    return [*args, "--policies=" + ",".join(LONG)] if tier == "cpu_long" else args
+
+
 if __name__ == "__main__":
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--obs", choices=sorted(OBS), default="state")
     known, rest = pre.parse_known_args()
-    spec = make_spec(known.obs)
-    if known.obs == "image" and not any(a.startswith("--policies") for a in rest):
-        rest.append("--policies=tdp,tdp_ddim10,diffusion,diffusion_n4")
-    tier = next((a.split("=", 1)[1] for a in rest if a.startswith("--tier=")), "cpu")
-    if tier == "cpu_long" and not any(a.startswith("--policies") for a in rest):
-        rest.append("--policies=" + ",".join(LONG))
-    main(spec, rest)
+    main(make_spec(known.obs), with_default_policies(known.obs, rest))

@@ -191,6 +191,17 @@ def _load_example(name):
     return module
 
 
+def test_pusht_benchmark_default_policies_per_observation_and_tier():
+    bench = _load_example("benchmark_pusht")
+    assert bench.with_default_policies("image", ["--tier=cpu"]) == ["--tier=cpu", "--policies=tdp,diffusion"]
+    long = bench.with_default_policies("state", ["--tier=cpu_long"])
+    assert long == ["--tier=cpu_long", "--policies=" + ",".join(bench.LONG)]
+    assert bench.with_default_policies("state", ["--tier=cpu"]) == ["--tier=cpu"]  # the spec's own defaults
+    named = ["--tier=cpu", "--policies=tdp,tdp_ddim10"]
+    assert bench.with_default_policies("image", named) == named  # a choice is never overridden
+    assert set(bench.IMAGE_DEFAULT) <= set(bench.make_spec("image").variants)
+
+
 def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_path):
     from lerobot_tdp.benchmark_runner import train_args
 
