@@ -189,6 +189,7 @@ WARM_START = warm_start(0.25)
 # with and without it, so the comparison pairs within each training and the spread between trainings cancels.
 DEADBAND = 0.02
 WARM_START_STEPS = (1, 3, 4)  # denoising steps of the warm start, beside the default 2 (validation only)
+WARM_START_NEAR = (0.2, 0.3)  # strengths beside 0.25, paired over three trainings (validation only)
 WIDER_DEADBAND = 0.05  # 0.97 % of the demonstrations' rates lie between 1e-6 and 0.05 (validation only)
 
 
@@ -238,6 +239,12 @@ VARIANTS = {
         )
         for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
         for n in WARM_START_STEPS
+    },
+    # ... and re-noised a little less or more than 0.25 (step 15 measured 0.1 and 0.35 on one training)
+    **{
+        f"{name}_ws{w}": Variant(name, warm_start(w), postprocessor_overrides=HOLD)
+        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
+        for w in WARM_START_NEAR
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
@@ -387,6 +394,10 @@ SPEC = BenchmarkSpec(
             f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]]
             for n in WARM_START_STEPS
         },
+        **{
+            f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]]
+            for w in WARM_START_NEAR
+        },
     },
     replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
     option_comparisons=[
@@ -394,6 +405,7 @@ SPEC = BenchmarkSpec(
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
         *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
+        *[(f"tdp_demos600_ws{w}", "tdp_demos600") for w in WARM_START_NEAR],
     ],
     episode_metrics=crushed_episodes,
     description=__doc__,
