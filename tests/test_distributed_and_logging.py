@@ -1,12 +1,18 @@
 """lerobot-train under ``accelerate launch`` with two CPU processes (DDP, gloo) for each TDP input mode, and
 the loss terms reaching Weights & Biases in offline mode."""
 
+import contextlib
 import glob
 import os
+import shutil
 import signal
 import socket
 import subprocess
+import sys
+import time
+from pathlib import Path
 
+import psutil
 import pytest
 from safetensors.torch import load_file
 
@@ -41,19 +47,36 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
-def _run_in_own_group(cmd: list[str], env: dict, timeout: float) -> tuple[int, str]:
-    """Run ``cmd`` in a session of its own; on timeout kill the whole group (accelerate's workers too, which
-    otherwise outlive it waiting on each other) and fail with the output so far."""
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True
-    )
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
-        pytest.fail(f"{cmd[:3]} ran past {timeout} s; its process group was killed. Output:\n{out[-4000:]}")
-    return proc.returncode, out
+def _run_in_own_group(cmd: list[str], env: dict, timeout: float, log_path: Path) -> tuple[int | None, str]:
+    """Run ``cmd`` in a session of its own, its output to ``log_path``; on timeout kill it and every process it
+    started, and return (None, the output so far). torch's elastic agent starts each worker in a session of its own,
+    so killing the group alone leaves a worker that waits on the other rank for ever (a pipe it held kept this
+    helper waiting too, 26 min in CI on 2026-12-18)."""
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            family = psutil.Process(proc.pid).children(recursive=True)
+            os.killpg(proc.pid, signal.SIGKILL)
+            for child in family:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    child.kill()
+            proc.wait()
+            return None, log_path.read_text()
+    return proc.returncode, log_path.read_text()
+
+
+def test_a_run_past_its_timeout_is_killed_with_the_workers_in_sessions_of_their_own(tmp_path):
+    # a worker in a session of its own that holds the output and outlives its parent, as torch's elastic agent's do
+    script = "import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'], "
+    script += "start_new_session=True); print('started', flush=True); time.sleep(600)"
+    before = time.monotonic()
+    returncode, log = _run_in_own_group([sys.executable, "-c", script], dict(os.environ), 3, tmp_path / "out.log")
+    assert returncode is None and "started" in log
+    assert time.monotonic() - before < 30
+    sleepers = [p for p in psutil.process_iter(["cmdline"]) if "time.sleep(600)" in " ".join(p.info["cmdline"] or [])]
+    assert not [p for p in sleepers if p.status() != psutil.STATUS_ZOMBIE], "a worker outlived the kill"
 
 
 @pytest.mark.parametrize("mode", ["state", "image", "tactile"])
@@ -92,7 +115,16 @@ def test_two_process_ddp_training(mode, request, tmp_path):
         "--log_freq=1",
         "--save_freq=3",
     ]
-    returncode, log = _run_in_own_group(cmd, env, timeout=300)
+    # Twice in the suite's history a run trained to "End of training" and then hung in the two ranks' teardown
+    # (gloo, inside accelerate / torch; the image run once, the tactile run once). One retry on a fresh port keeps
+    # that upstream hang from failing the suite; a second hang, or any failure, still fails it.
+    returncode, log = _run_in_own_group(cmd, env, timeout=150, log_path=tmp_path / "run1.log")
+    if returncode is None and "End of training" in log:
+        port_flag = next(i for i, a in enumerate(cmd) if a.startswith("--main_process_port="))
+        cmd[port_flag] = f"--main_process_port={_free_port()}"
+        shutil.rmtree(tmp_path / "run", ignore_errors=True)  # lerobot-train refuses an existing output folder
+        returncode, log = _run_in_own_group(cmd, env, timeout=150, log_path=tmp_path / "run2.log")
+    assert returncode is not None, f"ran past 150 s and was killed. Output:\n{log[-4000:]}"
     assert returncode == 0, log[-4000:]
     assert "Effective batch size: 2 x 2 = 4" in log, "two processes must share the batch"
     # LeRobot wraps the policy in DDP with find_unused_parameters=True; DDP reports that every parameter got
