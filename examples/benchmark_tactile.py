@@ -39,7 +39,7 @@ gently); ``tdp_seed1001`` and ``tdp_seed1002`` train ``tdp``'s recipe again with
 between trainings, README step 18: the spec's ``replicas`` table); ``tdp_demos600`` and its seed replicas train
 ``tdp``'s recipe on twice the demonstrations (seeds 0-599), and their ``_steps1`` / ``_steps3`` / ``_steps4``
 variants run the warm start in another number of steps (README step 22: neither better); their ``_ws0.2`` /
-``_ws0.3`` variants re-noise a little less or more than 0.25 (defined, not yet run).
+``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
