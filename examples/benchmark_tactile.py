@@ -138,6 +138,7 @@ TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every othe
 SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s recipe at those seeds
 RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
 DEMOS600_REPLICAS = {seed: f"tdp_demos600_seed{seed}" for seed in TRAIN_SEEDS}
+DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three trainings, seed 1000 first
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -222,10 +223,7 @@ VARIANTS = {
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
-    **{
-        name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
-    },
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DEMOS600_TRAININGS},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -238,13 +236,13 @@ VARIANTS = {
         f"{name}_steps{n}": Variant(
             name, [*WARM_START, f"--policy.num_inference_steps={n}"], postprocessor_overrides=HOLD
         )
-        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
+        for name in DEMOS600_TRAININGS
         for n in WARM_START_STEPS
     },
     # ... and re-noised a little less or more than 0.25 (step 15 measured 0.1 and 0.35 on one training)
     **{
         f"{name}_ws{w}": Variant(name, warm_start(w), postprocessor_overrides=HOLD)
-        for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]
+        for name in DEMOS600_TRAININGS
         for w in WARM_START_NEAR
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
@@ -390,15 +388,9 @@ SPEC = BenchmarkSpec(
         "tdp_no_deadband": list(NO_DEADBAND_RUNS.values()),
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
-        "tdp_demos600": ["tdp_demos600", *DEMOS600_REPLICAS.values()],
-        **{
-            f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]]
-            for n in WARM_START_STEPS
-        },
-        **{
-            f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in ["tdp_demos600", *DEMOS600_REPLICAS.values()]]
-            for w in WARM_START_NEAR
-        },
+        "tdp_demos600": DEMOS600_TRAININGS,
+        **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
+        **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
     },
     replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
     option_comparisons=[
