@@ -174,6 +174,10 @@ class TDPConfig(PreTrainedConfig):
     crop_is_random: bool = True
     # Keypoints of the spatial-softmax pooling; each image gives 2 × this many features.
     spatial_softmax_num_keypoints: int = 32
+    # Run the backbones in channels-last memory format (weights and checkpoints are unchanged: safetensors stores
+    # them contiguous). On a CPU (oneDNN) a ResNet-18 encodes an 84×84 frame about twice as fast; TDP encodes a
+    # frame every tick, so this is most of an image policy's tick (README, image Push-T).
+    channels_last: bool = True
 
     # --- Tactile ---------------------------------------------------------------------------------------
     # Observation keys that are tactile. None: every input key starting with "observation.tactile".

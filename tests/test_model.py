@@ -96,3 +96,26 @@ def test_forward_on_real_dataset_is_finite_and_optimisation_lowers_both_losses(t
     assert after["loss_diffusion"] < 0.5 * before["loss_diffusion"], (before, after)
     assert after["loss_stream"] < 0.5 * before["loss_stream"], (before, after)
     assert int(policy.ema.n_averaged) == 80
+
+
+def test_channels_last_backbones_match_contiguous_ones_and_save_contiguous_weights(tmp_path):
+    torch.manual_seed(0)
+    fast = TDPPolicy(small_config(IMAGE_FEATURES, channels_last=True))
+    plain = TDPPolicy(small_config(IMAGE_FEATURES, channels_last=False))
+    plain.load_state_dict(fast.state_dict())
+    first_conv = {p: p.model.encoder.image_encoders["observation__image"].backbone[0].weight for p in (fast, plain)}
+    assert first_conv[fast].is_contiguous(memory_format=torch.channels_last) and not first_conv[fast].is_contiguous()
+    assert first_conv[plain].is_contiguous()
+    batch = random_batch(fast.config)
+    losses = {}
+    for policy in (fast, plain):
+        torch.manual_seed(1)  # the same crops and noise for both
+        losses[policy], _ = policy(batch)
+        losses[policy].backward()
+    torch.testing.assert_close(losses[fast], losses[plain], rtol=1e-5, atol=1e-6)
+    grad_error = (first_conv[fast].grad - first_conv[plain].grad).norm() / first_conv[plain].grad.norm()
+    assert grad_error < 1e-4, f"relative gradient difference {grad_error:.2e}"  # float sums in another order
+    fast.save_pretrained(tmp_path)
+    loaded = TDPPolicy.from_pretrained(tmp_path, config=small_config(IMAGE_FEATURES, channels_last=False))
+    for (name, a), b in zip(fast.state_dict().items(), loaded.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name

@@ -44,6 +44,7 @@ class ResNetImageEncoder(nn.Module):
         crop_shape: tuple[int, int] | None = None,
         crop_is_random: bool = True,
         num_keypoints: int = 32,
+        channels_last: bool = False,
     ):
         super().__init__()
         channels = image_shape[0]
@@ -61,11 +62,13 @@ class ResNetImageEncoder(nn.Module):
         self.pool = SpatialSoftmax(feature_shape, num_kp=num_keypoints)
         self.feature_dim = 2 * num_keypoints
         self.out = nn.Sequential(nn.Linear(self.feature_dim, self.feature_dim), nn.ReLU())
+        self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        self.backbone.to(memory_format=self.memory_format)
 
     def forward(self, images: Tensor) -> Tensor:
         if self.center_crop is not None:
             images = self.random_crop(images) if self.training and self.random_crop else self.center_crop(images)
-        keypoints = self.pool(self.backbone(images))  # (B, K, 2)
+        keypoints = self.pool(self.backbone(images.contiguous(memory_format=self.memory_format)))  # (B, K, 2)
         return self.out(keypoints.flatten(start_dim=1))  # (B, 2K)
 
 
@@ -206,6 +209,7 @@ class ObservationEncoder(nn.Module):
                 crop,
                 config.crop_is_random,
                 config.spatial_softmax_num_keypoints,
+                config.channels_last,
             )
 
         # Cameras are cropped; tactile images are not (a crop would cut taxels off).
