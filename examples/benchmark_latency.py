@@ -5,8 +5,12 @@ same U-Net widths, horizon 16 / 8 executed / 2 observations, and run in this one
 inputs. Latency is per control tick (one select_action call, batch 1), split into chunk-boundary ticks
 (TDP: DDIM init; DP: a new chunk) and the other ticks (TDP: one streaming step; DP: a queue pop).
 Throughput is forward + backward + AdamW step on a synthetic batch (data loading excluded).
+With ``--obs=image`` both get image Push-T's inputs instead (one 96×96 camera cropped to 84 + observation.state,
+a ResNet-18 per camera without pretrained weights), TDP with and without ``channels_last`` and DP with its model
+converted to channels-last as well, so the memory format is not what separates them.
 
     python examples/benchmark_latency.py                     # paper-sized widths and the CPU preset
+    python examples/benchmark_latency.py --obs=image --widths 64,128,256 --threads 2 --batch_size 32
     python examples/benchmark_latency.py --widths 64,128,256 --ticks 200 --threads 1
     python examples/benchmark_latency.py --compile           # also TDP with --policy.compile_model=true
 """
@@ -28,24 +32,37 @@ from lerobot_tdp import TDPConfig, TDPPolicy
 from lerobot_tdp.benchmarks import summarise_ms, tick_latencies
 
 INPUTS = {
-    "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
-    "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,)),
+    "state": {
+        "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+        "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,)),
+    },
+    "image": {
+        "observation.image": PolicyFeature(FeatureType.VISUAL, (3, 96, 96)),
+        "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+    },
 }
 OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (2,))}
+IMAGE_OPTIONS = {"crop_shape": (84, 84), "pretrained_backbone_weights": None}  # nothing to download
 
 
-def make_policies(widths: tuple[int, ...], compile_tdp: bool) -> dict[str, torch.nn.Module]:
-    common = {"input_features": dict(INPUTS), "output_features": dict(OUTPUTS), "down_dims": widths, "device": "cpu"}
+def make_policies(obs: str, widths: tuple[int, ...], compile_tdp: bool) -> dict[str, torch.nn.Module]:
+    common = {"input_features": dict(INPUTS[obs]), "output_features": dict(OUTPUTS), "down_dims": widths}
+    common |= {"device": "cpu", **(IMAGE_OPTIONS if obs == "image" else {})}
     policies = {
         "tdp (DDIM-2)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-2, no_grad)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-10)": TDPPolicy(TDPConfig(**common, num_inference_steps=10)),
     }
+    if obs == "image":
+        policies["tdp (DDIM-2, contiguous)"] = TDPPolicy(
+            TDPConfig(**common, num_inference_steps=2, channels_last=False)
+        )
     if compile_tdp:
         policies["tdp (DDIM-2, compile_model)"] = TDPPolicy(
             TDPConfig(**common, num_inference_steps=2, compile_model=True)
         )
-    for steps in (10, 100):
+
+    def diffusion(steps: int) -> DiffusionPolicy:
         cfg = DiffusionConfig(
             **common,
             horizon=16,
@@ -54,16 +71,21 @@ def make_policies(widths: tuple[int, ...], compile_tdp: bool) -> dict[str, torch
             noise_scheduler_type="DDIM",
             num_inference_steps=steps,
         )
-        policies[f"diffusion (DDIM-{steps})"] = DiffusionPolicy(cfg)
+        return DiffusionPolicy(cfg)
+
+    for steps in (10, 100):
+        policies[f"diffusion (DDIM-{steps})"] = diffusion(steps)
+    if obs == "image":  # LeRobot's DP has no option for it: its weights converted, its inputs left as they come
+        policies["diffusion (DDIM-10, channels-last)"] = diffusion(10).to(memory_format=torch.channels_last)
     return {name: p.eval() for name, p in policies.items()}
 
 
-def train_throughput(policy, batch_size: int, steps: int, warmup: int = 3) -> float:
+def train_throughput(policy, inputs: dict, batch_size: int, steps: int, warmup: int = 3) -> float:
     """Samples per second of forward + backward + optimizer step."""
     g = torch.Generator().manual_seed(0)
     horizon = len(policy.config.action_delta_indices)
     batch = {
-        k: torch.rand(batch_size, policy.config.n_obs_steps, *ft.shape, generator=g) * 2 - 1 for k, ft in INPUTS.items()
+        k: torch.rand(batch_size, policy.config.n_obs_steps, *ft.shape, generator=g) * 2 - 1 for k, ft in inputs.items()
     }
     batch["action"] = torch.rand(batch_size, horizon, 2, generator=g) * 2 - 1
     batch["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)
@@ -84,6 +106,7 @@ def train_throughput(policy, batch_size: int, steps: int, warmup: int = 3) -> fl
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--obs", choices=sorted(INPUTS), default="state", help="state or image Push-T's inputs")
     parser.add_argument("--widths", action="append", help="comma-separated U-Net widths (repeatable)")
     parser.add_argument("--ticks", type=int, default=400, help="measured ticks per policy (multiple of 8)")
     parser.add_argument("--warmup", type=int, default=16)
@@ -100,7 +123,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     all_widths = [tuple(int(w) for w in s.split(",")) for s in (args.widths or ["256,512,1024", "64,128,256"])]
+    inputs = INPUTS[args.obs]
+    shapes = {k: ft.shape for k, ft in inputs.items()}
     results = {
+        "obs": args.obs,
         "machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} thread(s)",
         "torch": torch.__version__,
         "date": time.strftime("%Y-%m-%d"),
@@ -108,15 +134,13 @@ def main() -> None:
     }
     for widths in all_widths:
         rows = {}
-        for name, policy in make_policies(widths, args.compile).items():
+        for name, policy in make_policies(args.obs, widths, args.compile).items():
             grad_mode = torch.no_grad if "no_grad" in name else torch.inference_mode
             compile_start = time.perf_counter()
             if policy.config.type == "tdp" and policy.config.compile_model:  # compile outside the timed ticks
-                tick_latencies(policy, {k: ft.shape for k, ft in INPUTS.items()}, 8, warmup=8)
+                tick_latencies(policy, shapes, 8, warmup=8)
             compile_s = time.perf_counter() - compile_start
-            seconds, boundary = tick_latencies(
-                policy, {k: ft.shape for k, ft in INPUTS.items()}, args.ticks, args.warmup, grad_mode=grad_mode
-            )
+            seconds, boundary = tick_latencies(policy, shapes, args.ticks, args.warmup, grad_mode=grad_mode)
             params = sum(p.numel() for n, p in policy.named_parameters() if not n.startswith("ema."))
             rows[name] = {
                 "params_M": params / 1e6,
@@ -124,7 +148,7 @@ def main() -> None:
                 "boundary_ticks_ms": summarise_ms(seconds[boundary]),
                 "other_ticks_ms": summarise_ms(seconds[~boundary]),
                 "ticks_ms": [round(float(x) * 1e3, 4) for x in seconds],
-                "train_samples_per_s": train_throughput(policy, args.batch_size, args.train_steps),
+                "train_samples_per_s": train_throughput(policy, inputs, args.batch_size, args.train_steps),
             }
             if compile_s > 0.01:
                 rows[name]["compile_s"] = compile_s

@@ -175,8 +175,8 @@ class TDPConfig(PreTrainedConfig):
     # Keypoints of the spatial-softmax pooling; each image gives 2 × this many features.
     spatial_softmax_num_keypoints: int = 32
     # Run the backbones in channels-last memory format (weights and checkpoints are unchanged: safetensors stores
-    # them contiguous). On a CPU (oneDNN) a ResNet-18 encodes an 84×84 frame about twice as fast; TDP encodes a
-    # frame every tick, so this is most of an image policy's tick (README, image Push-T).
+    # them contiguous). On a 2-core CPU (oneDNN) a ResNet-18 encodes an 84×84 frame in 0.77× the time and a
+    # training step at batch 32 takes 0.81×; TDP encodes a frame every tick (README, image Push-T).
     channels_last: bool = True
 
     # --- Tactile ---------------------------------------------------------------------------------------
