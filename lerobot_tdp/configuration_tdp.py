@@ -174,9 +174,10 @@ class TDPConfig(PreTrainedConfig):
     crop_is_random: bool = True
     # Keypoints of the spatial-softmax pooling; each image gives 2 × this many features.
     spatial_softmax_num_keypoints: int = 32
-    # Run the backbones in channels-last memory format (weights and checkpoints are unchanged: safetensors stores
-    # them contiguous). On a 2-core CPU (oneDNN) a ResNet-18 encodes an 84×84 frame in 0.77× the time and a
-    # training step at batch 32 takes 0.81×; TDP encodes a frame every tick (README, image Push-T).
+    # Run the backbones in channels-last memory format: the input always, the weights while acting (eval mode;
+    # training keeps them, and so the optimizer state LeRobot saves, contiguous). Checkpoints are unchanged. On a
+    # 2-core CPU (oneDNN) a ResNet-18 encodes an 84×84 frame in 0.77× the time; TDP encodes a frame every tick
+    # (README, image Push-T).
     channels_last: bool = True
 
     # --- Tactile ---------------------------------------------------------------------------------------

@@ -99,13 +99,14 @@ def test_forward_on_real_dataset_is_finite_and_optimisation_lowers_both_losses(t
 
 
 def test_channels_last_backbones_match_contiguous_ones_and_save_contiguous_weights(tmp_path):
+    from lerobot.optim.optimizers import save_optimizer_state
+
     torch.manual_seed(0)
     fast = TDPPolicy(small_config(IMAGE_FEATURES, channels_last=True))
     plain = TDPPolicy(small_config(IMAGE_FEATURES, channels_last=False))
     plain.load_state_dict(fast.state_dict())
     first_conv = {p: p.model.encoder.image_encoders["observation__image"].backbone[0].weight for p in (fast, plain)}
-    assert first_conv[fast].is_contiguous(memory_format=torch.channels_last) and not first_conv[fast].is_contiguous()
-    assert first_conv[plain].is_contiguous()
+    assert first_conv[fast].is_contiguous()  # training mode: contiguous weights, so contiguous Adam moments
     batch = random_batch(fast.config)
     losses = {}
     for policy in (fast, plain):
@@ -115,7 +116,21 @@ def test_channels_last_backbones_match_contiguous_ones_and_save_contiguous_weigh
     torch.testing.assert_close(losses[fast], losses[plain], rtol=1e-5, atol=1e-6)
     grad_error = (first_conv[fast].grad - first_conv[plain].grad).norm() / first_conv[plain].grad.norm()
     assert grad_error < 1e-4, f"relative gradient difference {grad_error:.2e}"  # float sums in another order
-    fast.save_pretrained(tmp_path)
-    loaded = TDPPolicy.from_pretrained(tmp_path, config=small_config(IMAGE_FEATURES, channels_last=False))
+    optimizer = torch.optim.AdamW(fast.parameters(), lr=1e-4)
+    optimizer.step()
+    save_optimizer_state(optimizer, tmp_path)  # what lerobot-train checkpoints (safetensors)
+
+    fast.eval(), plain.eval()
+    assert first_conv[fast].is_contiguous(memory_format=torch.channels_last) and not first_conv[fast].is_contiguous()
+    assert first_conv[plain].is_contiguous()
+    encoders = [p.model.encoder.image_encoders["observation__image"] for p in (fast, plain)]
+    images = torch.rand(3, 3, 64, 64)
+    with torch.no_grad():
+        plain.load_state_dict(fast.state_dict())  # the stepped weights
+        torch.testing.assert_close(encoders[0](images), encoders[1](images), rtol=1e-4, atol=1e-5)
+    fast.save_pretrained(tmp_path / "model")
+    loaded = TDPPolicy.from_pretrained(tmp_path / "model", config=small_config(IMAGE_FEATURES, channels_last=False))
     for (name, a), b in zip(fast.state_dict().items(), loaded.state_dict().values(), strict=True):
         assert torch.equal(a, b), name
+    fast.train()
+    assert first_conv[fast].is_contiguous()

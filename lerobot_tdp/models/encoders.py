@@ -63,7 +63,14 @@ class ResNetImageEncoder(nn.Module):
         self.feature_dim = 2 * num_keypoints
         self.out = nn.Sequential(nn.Linear(self.feature_dim, self.feature_dim), nn.ReLU())
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
-        self.backbone.to(memory_format=self.memory_format)
+
+    def train(self, mode: bool = True) -> ResNetImageEncoder:
+        """The backbone's weights go channels-last only to act (eval mode). Optimizer state takes the weights'
+        format, and LeRobot saves it with safetensors, which refuses channels-last Adam moments; while training,
+        the channels-last input still runs the convolutions channels-last (their output follows the input)."""
+        super().train(mode)
+        self.backbone.to(memory_format=torch.contiguous_format if mode else self.memory_format)
+        return self
 
     def forward(self, images: Tensor) -> Tensor:
         if self.center_crop is not None:
