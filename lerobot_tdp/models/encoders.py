@@ -69,7 +69,8 @@ class ResNetImageEncoder(nn.Module):
         format, and LeRobot saves it with safetensors, which refuses channels-last Adam moments; while training,
         the channels-last input still runs the convolutions channels-last (their output follows the input)."""
         super().train(mode)
-        self.backbone.to(memory_format=torch.contiguous_format if mode else self.memory_format)
+        if self.memory_format is torch.channels_last:  # contiguous backbones never change format
+            self.backbone.to(memory_format=torch.contiguous_format if mode else torch.channels_last)
         return self
 
     def forward(self, images: Tensor) -> Tensor:
