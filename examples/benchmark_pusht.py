@@ -175,6 +175,9 @@ COMPARISONS = [
     ("tdp_one_step", "tdp_distilled_ddim2", "disturbed"),
     ("tdp_one_step", "tdp_distilled_ddim10", "clean"),
     ("tdp_sample", "tdp", "clean"),
+    ("tdp_sample", "tdp", "disturbed"),
+    ("tdp_one_step", "tdp", "clean"),
+    ("tdp_one_step", "tdp", "disturbed"),
     # tuning pass: each tuned run against its untuned self, then the tuned policies against each other
     ("tdp_sigma0_0.2", "tdp", "clean"),
     ("tdp_sigma0_0.2", "tdp", "disturbed"),
