@@ -313,7 +313,8 @@ def evaluate(
     cached = out / "scores.json"
     if cached.exists():
         scores = json.loads(cached.read_text())
-        if scores.get("command") == cmd[1:] and scores.get("postprocessor_overrides", {}) == v.postprocessor_overrides:
+        same_command = _relocatable(scores.get("command", [])) == _relocatable(cmd[1:])
+        if same_command and scores.get("postprocessor_overrides", {}) == v.postprocessor_overrides:
             return scores
     shutil.rmtree(out, ignore_errors=True)
     if v.postprocessor_overrides:
@@ -331,6 +332,21 @@ def evaluate(
     shutil.rmtree(out / "recordings", ignore_errors=True)  # lengths and metrics are read; videos are not kept
     cached.write_text(json.dumps(scores))
     return scores
+
+
+def _relocatable(eval_args: list[str]) -> list[str]:
+    """``eval_args`` with the checkpoint and output paths cut to their part inside the work dir (from its
+    ``train`` or ``eval`` folder on), so an evaluation is reused after the work dir moved or was named relative
+    instead of absolute, and still redone for another checkpoint or output."""
+    out = []
+    for arg in eval_args:
+        flag, _, value = arg.partition("=")
+        if flag in ("--policy.path", "--output_dir"):
+            parts = Path(value).parts
+            start = max((i for i, p in enumerate(parts) if p in ("train", "eval")), default=0)
+            arg = f"{flag}={Path(*parts[start:])}"
+        out.append(arg)
+    return out
 
 
 def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:

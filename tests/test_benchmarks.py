@@ -478,6 +478,26 @@ def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeyp
     assert "--policy.num_inference_steps=10" in calls[-1]
 
 
+def test_cached_evaluation_is_reused_after_the_work_dir_moved_but_not_for_another_checkpoint(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    calls = _record_evaluations(monkeypatch)
+    spec = _load_example("benchmark_pusht").make_spec("state")
+    tier = spec.tiers["smoke"]
+
+    def evaluate(work: Path, step: int):
+        ckpt = benchmark_runner.checkpoint_dir(work / "train" / "tdp", step)
+        return benchmark_runner.evaluate(spec, "tdp", "clean", [], ckpt, tier, 2, 50000, work / "eval" / "tdp_clean")
+
+    evaluate(tmp_path / "first" / "work", 4)
+    (tmp_path / "moved").mkdir()
+    (tmp_path / "first" / "work").rename(tmp_path / "moved" / "work")
+    evaluate(tmp_path / "moved" / "work", 4)
+    assert len(calls) == 1  # the same evaluation, its work dir elsewhere: reused
+    evaluate(tmp_path / "moved" / "work", 2)
+    assert len(calls) == 2 and any(a.endswith("000002/pretrained_model") for a in calls[-1])
+
+
 def _write_collection_record(collect_flags, root, **changes):
     """The meta/collection.json lerobot-tdp-collect would write for ``collect_flags`` (no frames), with ``changes``."""
     from lerobot_tdp.collect import parse_args
