@@ -193,6 +193,10 @@ DEADBAND = 0.02
 WARM_START_STEPS = (1, 3, 4)  # denoising steps of the warm start, beside the default 2 (validation only)
 WARM_START_NEAR = (0.2, 0.3)  # strengths beside 0.25, paired over three trainings (validation only)
 WIDER_DEADBAND = 0.05  # 0.97 % of the demonstrations' rates lie between 1e-6 and 0.05 (validation only)
+# Fewer boundaries than every 8 ticks (validation only): on one training, every 4 / 6 / 8 ticks scored 87 / 92 / 97 %
+# clean (README, step 15), so the trend asks what lies beyond 8; the field then streams past the ticks 1-8 of a
+# chunk it was trained on (τ up to 11/15 or 15/15 instead of 8/15).
+LONGER_CHUNKS = (10, 12, 16)
 
 
 def deadband(threshold: float) -> dict[str, dict]:
@@ -208,6 +212,7 @@ def deadband_runs(suffix: str) -> dict[str, str]:
 # replicas execute the squeeze rate with the deadband; `tdp_no_deadband` is `tdp`'s checkpoint without it, the base
 # every earlier lever (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
+TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
 NO_DEADBAND_RUNS = deadband_runs("no_deadband")
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
@@ -244,6 +249,11 @@ VARIANTS = {
         f"{name}_ws{w}": Variant(name, warm_start(w), postprocessor_overrides=HOLD)
         for name in DEMOS600_TRAININGS
         for w in WARM_START_NEAR
+    },
+    **{
+        f"{name}_n{n}": Variant(name, [*WARM_START, f"--policy.n_action_steps={n}"], postprocessor_overrides=HOLD)
+        for name in TDP_TRAININGS
+        for n in LONGER_CHUNKS
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
@@ -383,7 +393,7 @@ SPEC = BenchmarkSpec(
     },
     train_common=matched_train_args,
     replicas={
-        "tdp": ["tdp", *SEED_REPLICAS.values()],
+        "tdp": TDP_TRAININGS,
         # the same trainings as "tdp", in the same order
         "tdp_no_deadband": list(NO_DEADBAND_RUNS.values()),
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
@@ -391,6 +401,7 @@ SPEC = BenchmarkSpec(
         "tdp_demos600": DEMOS600_TRAININGS,
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
+        **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
     },
     replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
     option_comparisons=[
@@ -399,6 +410,7 @@ SPEC = BenchmarkSpec(
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
         *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
         *[(f"tdp_demos600_ws{w}", "tdp_demos600") for w in WARM_START_NEAR],
+        *[(f"tdp_n{n}", "tdp") for n in LONGER_CHUNKS],
     ],
     episode_metrics=crushed_episodes,
     description=__doc__,
