@@ -26,6 +26,7 @@ has more parameters at equal widths.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from lerobot_tdp.benchmark_runner import BenchmarkSpec, Run, Tier, Variant, main, matched_train_args, smoke_tier
 
@@ -64,17 +65,7 @@ TIERS = {
 IMAGE_TIERS = {
     "smoke": TIERS["smoke"],
     "cpu": Tier(episodes=100, steps=1500, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
-    "gpu": Tier(
-        episodes=200,
-        steps=6000,
-        batch_size=128,
-        widths=(256, 512, 1024),
-        lr=1e-4,
-        warmup=500,
-        eval_episodes=100,
-        device="cuda",
-        num_workers=8,
-    ),
+    "gpu": replace(TIERS["gpu"], steps=6000, batch_size=128),  # the state tier's, fewer and smaller steps
 }
 
 IMAGE_DEFAULT = ["tdp", "diffusion"]
