@@ -38,6 +38,17 @@ def exact_epsilon(model):
     return denoise
 
 
+def exact_sample(model):
+    """The mixture's optimal x0(x_t, t) = (x_t − √(1−ᾱ_t) E[ε | x_t]) / √ᾱ_t, for ``prediction_type="sample"``."""
+    alphas, eps = model.noise_scheduler.alphas_cumprod, exact_epsilon(model)
+
+    def denoise(noisy, timesteps, cond):
+        a = alphas[timesteps].to(noisy.dtype).unsqueeze(-1)  # (B, 1)
+        return (noisy - (1 - a).sqrt() * eps(noisy, timesteps, cond)) / a.sqrt()  # (B, 1)
+
+    return denoise
+
+
 def toy_model(**overrides):
     from lerobot.configs.types import FeatureType, PolicyFeature
 
@@ -45,7 +56,7 @@ def toy_model(**overrides):
     config.output_features = {"action": PolicyFeature(FeatureType.ACTION, (1,))}
     torch.manual_seed(0)
     model = TDPPolicy(config).model
-    model.unet.denoise = exact_epsilon(model)
+    model.unet.denoise = exact_sample(model) if config.prediction_type == "sample" else exact_epsilon(model)
     return model
 
 
@@ -73,10 +84,12 @@ def test_exact_denoiser_reproduces_the_data_at_many_steps():
         ({"num_inference_steps": 2}, 0.15, 0.45),  # the paper's DDIM-2: averages modes (measured 30.6 %)
         ({"num_inference_steps": 2, "ddim_eta": 1.0}, 0.15, 0.60),  # fresh noise per step does not undo it
         ({"num_inference_steps": 2, "noise_scheduler_type": "DDPM"}, 0.15, 0.60),  # nor ancestral DDPM
+        # x0 (sample) prediction: the same optimal denoiser in other units, so the same averaging at 2 steps
+        ({"num_inference_steps": 2, "prediction_type": "sample"}, 0.15, 0.45),
         ({"num_inference_steps": 3}, 0.05, 0.40),
         ({"num_inference_steps": 10}, 0.0, 0.02),  # measured 0.3 %
     ],
-    ids=["ddim2", "ddim2_eta1", "ddpm2", "ddim3", "ddim10"],
+    ids=["ddim2", "ddim2_eta1", "ddpm2", "ddim2_sample", "ddim3", "ddim10"],
 )
 def test_fraction_of_fresh_samples_between_modes(overrides, low, high):
     assert low <= between_modes(draw(toy_model(**overrides))) <= high
