@@ -139,6 +139,7 @@ SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s rec
 RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
 DEMOS600_REPLICAS = {seed: f"tdp_demos600_seed{seed}" for seed in TRAIN_SEEDS}
 DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three trainings, seed 1000 first
+TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -205,14 +206,13 @@ def deadband(threshold: float) -> dict[str, dict]:
 
 def deadband_runs(suffix: str) -> dict[str, str]:
     """`tdp`'s three trainings → the names of their variants ``<training>_<suffix>``."""
-    return {"tdp": f"tdp_{suffix}", **{name: f"{name}_{suffix}" for name in SEED_REPLICAS.values()}}
+    return {name: f"{name}_{suffix}" for name in TDP_TRAININGS}
 
 
 # The default since step 21 (chosen on validation seeds): `tdp`, its blind twin, its paper-init twin and its seed
 # replicas execute the squeeze rate with the deadband; `tdp_no_deadband` is `tdp`'s checkpoint without it, the base
 # every earlier lever (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
-TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
 NO_DEADBAND_RUNS = deadband_runs("no_deadband")
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
