@@ -85,6 +85,7 @@ RUNS = {
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
+LONGER_CHUNKS = (12, 16)  # boundaries every 12 / 16 ticks instead of 8 (validation only)
 VARIANTS = {
     "tdp": Variant("tdp"),
     "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
@@ -101,6 +102,9 @@ VARIANTS = {
     "diffusion_n4": Variant("diffusion", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "tdp_n4": Variant("tdp", ["--policy.n_action_steps=4"]),
     "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
+    # Fewer boundaries on the same weights (the 6k tier: every 4 ticks 14 %, 8 32 %, never 38 %); the field then
+    # streams past the ticks 1-8 of a chunk it was trained on (τ up to 11/15 or 15/15 instead of 8/15)
+    **{f"tdp_n{n}": Variant("tdp", [f"--policy.n_action_steps={n}"]) for n in LONGER_CHUNKS},
     "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     # tuning pass
@@ -165,6 +169,9 @@ COMPARISONS = [
     ("tdp_one_step", "tdp_distilled_ddim2", "clean"),
     ("tdp_one_step", "tdp_distilled_ddim2", "disturbed"),
     ("tdp_one_step", "tdp_distilled_ddim10", "clean"),
+    *[(f"tdp_n{n}", "tdp", c) for n in LONGER_CHUNKS for c in ("clean", "disturbed")],
+    ("tdp_stream_only", "tdp", "clean"),
+    ("tdp_stream_only", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),
     ("tdp_sample", "tdp", "disturbed"),
     ("tdp_one_step", "tdp", "clean"),
