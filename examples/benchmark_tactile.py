@@ -39,7 +39,8 @@ gently); ``tdp_seed1001`` and ``tdp_seed1002`` train ``tdp``'s recipe again with
 between trainings, README step 18: the spec's ``replicas`` table); ``tdp_demos600`` and its seed replicas train
 ``tdp``'s recipe on twice the demonstrations (seeds 0-599), and their ``_steps1`` / ``_steps3`` / ``_steps4``
 variants run the warm start in another number of steps (README step 22: neither better); their ``_ws0.2`` /
-``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run).
+``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run);
+``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -116,6 +117,13 @@ EASING_GENTLE = ['--expert_options={"ease_rate": 0.002}']
 # behaviour-cloning policy's variance; the crushes come from states near lift-off that a few demonstrations show.
 MORE_DEMOS = ["--num_episodes=600"]
 
+# The pads' two slip channels (1, 2: cm/s) in signed log at s = 0.5 cm/s (`tdp_slip_log`). The expert's squeeze
+# answers slip between 0.5 and 1 cm/s (the dead band and the +15 % cap), 3-7 % of a channel that reaches 10-15 cm/s;
+# linear, that band is 0.07-0.1 of the normalised range, in signed log 0.24. Traced on validation seeds (README,
+# tactile step 24), `tdp` answers that band with a half to two thirds of the expert's rate and keeps squeezing
+# below it: a response smoothed over slip. The scale is the expert's dead band, read off its rule, not tuned.
+SLIP_LOG = ["--policy.tactile_signed_log_channels=[1,2]", "--policy.tactile_signed_log_scale=0.5"]
+
 TIERS = {
     "smoke": smoke_tier(30),
     "cpu": Tier(episodes=300, steps=4000, batch_size=64, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
@@ -140,6 +148,8 @@ RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
 DEMOS600_REPLICAS = {seed: f"tdp_demos600_seed{seed}" for seed in TRAIN_SEEDS}
 DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three trainings, seed 1000 first
 TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
+SLIP_LOG_REPLICAS = {seed: f"tdp_slip_log_seed{seed}" for seed in TRAIN_SEEDS}
+SLIP_LOG_TRAININGS = ["tdp_slip_log", *SLIP_LOG_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -168,6 +178,9 @@ RUNS = {
     # twice the demonstrations, three trainings to compare with `tdp`'s three
     "tdp_demos600": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="demos600"),
     **{name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="demos600", seed=s) for s, name in DEMOS600_REPLICAS.items()},
+    # the slip channels in signed log, three trainings to compare with `tdp`'s three
+    "tdp_slip_log": Run("tdp", [*TDP_BEST, *SLIP_LOG, *NO_COPYCAT]),
+    **{name: Run("tdp", [*TDP_BEST, *SLIP_LOG, *NO_COPYCAT], seed=seed) for seed, name in SLIP_LOG_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -229,6 +242,7 @@ VARIANTS = {
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DEMOS600_TRAININGS},
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SLIP_LOG_TRAININGS},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -399,11 +413,12 @@ SPEC = BenchmarkSpec(
         f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
         "tdp_demos600": DEMOS600_TRAININGS,
+        "tdp_slip_log": SLIP_LOG_TRAININGS,
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
     },
-    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp")],
+    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp"), ("tdp_slip_log", "tdp")],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),

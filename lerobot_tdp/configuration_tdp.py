@@ -201,6 +201,14 @@ class TDPConfig(PreTrainedConfig):
     # Components kept by the "pca" encoder, and how many training frames (evenly spaced) fit it.
     tactile_pca_components: int = 32
     tactile_pca_fit_frames: int = 5000
+    # Channels of `tactile_layout` (e.g. '[1, 2]', the two slip channels of lerobot-tdp-collect's tactile grasp
+    # data) whose taxels are mapped through sign(x) ln(1 + |x| / tactile_signed_log_scale) before normalisation,
+    # as `signed_log_features` maps other vectors: a response that turns on over a small part of a channel's range
+    # (the grasp expert's slip response spans 0.5-1 cm/s of a 0-15 cm/s channel) is resolved more finely. Needs
+    # the layout. Empty: every channel linear (checkpoints made before this field load as they were).
+    tactile_signed_log_channels: list[int] = field(default_factory=list)
+    # Scale s of that signed log, in the channels' units (cm/s for slip): linear below about s, logarithmic above.
+    tactile_signed_log_scale: float = 1.0
     # Dataset observation keys the policy does not get (ablations, e.g. '["observation.tactile"]' to train
     # a tactile-blind policy on a visual-tactile dataset). They are removed from `input_features`.
     drop_input_features: list[str] = field(default_factory=list)
@@ -301,6 +309,8 @@ class TDPConfig(PreTrainedConfig):
                 )
             if not scale > 0:
                 raise TDPConfigError(f"`signed_log_scales['{key}']` must be > 0, got {scale}.")
+        if not self.tactile_signed_log_scale > 0:
+            raise TDPConfigError(f"`tactile_signed_log_scale` must be > 0, got {self.tactile_signed_log_scale}.")
         if not (math.isfinite(self.action_deadband) and self.action_deadband >= 0):
             raise TDPConfigError(f"`action_deadband` must be a finite value >= 0, got {self.action_deadband}.")
         if self.action_deadband > 0 and not self.action_deadband_dims:
@@ -441,8 +451,63 @@ class TDPConfig(PreTrainedConfig):
                     f"`tactile_layout` {tuple(self.tactile_layout)} has {size} values, but the tactile vectors "
                     f"have {wrong}."
                 )
+        self._check_tactile_signed_log(vector_tactile)
         if not (self.vector_features or self.camera_features or self.tactile_features):
             raise ValueError(f"No usable observation feature among {list(self.input_features)}.")
+
+    def _check_tactile_signed_log(self, vector_tactile: dict) -> None:
+        channels = self.tactile_signed_log_channels
+        if not channels:
+            return
+        if not vector_tactile or self.tactile_layout is None:
+            raise ValueError(
+                f"`tactile_signed_log_channels` {channels} needs flat tactile vectors with a `tactile_layout` "
+                f"(pads, channels, rows, cols); the tactile inputs are {sorted(self.tactile_features)}, the layout "
+                f"{self.tactile_layout}."
+            )
+        num_channels = self.tactile_layout[1]
+        bad = [c for c in channels if isinstance(c, bool) or not isinstance(c, int) or not 0 <= c < num_channels]
+        if bad or len(set(channels)) != len(channels):
+            raise ValueError(
+                f"`tactile_signed_log_channels` must list distinct channels in [0, {num_channels}) of the layout "
+                f"{tuple(self.tactile_layout)}, got {channels}."
+            )
+        clash = [k for k in vector_tactile if k in self.signed_log_features]
+        if clash:
+            raise ValueError(
+                f"{clash} are named in both `signed_log_features` and (as tactile) `tactile_signed_log_channels`; "
+                "use one of them."
+            )
+
+    @property
+    def signed_log_dims(self) -> dict[str, list[int]]:
+        """Every dimension the signed log maps, per key: `signed_log_features` plus, for each flat tactile vector,
+        the elements of `tactile_signed_log_channels` (with the layout (pads, channels, rows, cols), element
+        ((pad · channels) + channel) · rows · cols + taxel)."""
+        dims = {key: list(d) for key, d in self.signed_log_features.items()}
+        if not self.tactile_signed_log_channels or self.tactile_layout is None:
+            return dims
+        pads, num_channels, rows, cols = self.tactile_layout
+        taxels = rows * cols
+        elements = [
+            (pad * num_channels + channel) * taxels + i
+            for pad in range(pads)
+            for channel in sorted(self.tactile_signed_log_channels)
+            for i in range(taxels)
+        ]
+        for key, ft in self.tactile_features.items():
+            if len(ft.shape) == 1:
+                dims[key] = list(elements)
+        return dims
+
+    @property
+    def signed_log_key_scales(self) -> dict[str, float]:
+        """`signed_log_scales` plus `tactile_signed_log_scale` for the tactile keys `signed_log_dims` maps."""
+        scales = dict(self.signed_log_scales)
+        for key in self.signed_log_dims:
+            if key not in self.signed_log_features:
+                scales[key] = self.tactile_signed_log_scale
+        return scales
 
     # --- LeRobot contract ------------------------------------------------------------------------------
     @property

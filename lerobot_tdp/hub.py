@@ -27,6 +27,8 @@ TDP_CARD_FIELDS = (
     "down_dims",
     "use_ema",
     "tactile_encoder",
+    "tactile_signed_log_channels",
+    "tactile_signed_log_scale",
     "signed_log_features",
     "signed_log_scale",
     "signed_log_scales",

@@ -15,8 +15,9 @@ The normaliser is LeRobot's ``NormalizerProcessorStep``; what TDP changes is the
   range (MIN_MAX, QUANTILES) or std (MEAN_STD) becomes max(1, |value|) in the element's units, and a non-zero
   one is raised to at least ``normalization_range_floor`` times the element's magnitude. The lower end
   (``min``, ``q01``, ``mean``) is kept, so in-distribution values map as LeRobot maps them.
-- **Signed log.** ``signed_log_features`` dims are mapped through ``sign(x) ln(1 + |x| / s)`` before they
-  are normalised, so errors on them are relative (a grip force) rather than absolute.
+- **Signed log.** ``signed_log_features`` dims (and the taxels of ``tactile_signed_log_channels``) are mapped
+  through ``sign(x) ln(1 + |x| / s)`` before they are normalised, so errors on them are relative (a grip force)
+  rather than absolute, and a small part of a wide range (slow slip) is resolved finely.
 """
 
 from __future__ import annotations
@@ -208,7 +209,7 @@ def tdp_normalization_stats(config: TDPConfig, dataset_stats: dict | None) -> di
         for key, entry in deepcopy(dataset_stats).items()
     }
     features = {**config.input_features, **config.output_features}
-    for key, dims in config.signed_log_features.items():
+    for key, dims in config.signed_log_dims.items():
         if key in stats:
             _signed_log_stats(stats[key], key, dims, config, features)
     for key, ft in config.tactile_features.items():
@@ -227,13 +228,14 @@ def _signed_log_stats(entry: dict, key: str, dims: list[int], config: TDPConfig,
     mode = NormalizationMode(config.normalization_mapping.get(features[key].type.value, NormalizationMode.IDENTITY))
     if mode is NormalizationMode.MEAN_STD:
         raise ValueError(
-            f"`signed_log_features` names '{key}', which is normalised with MEAN_STD: mean and std do not carry "
-            "through a log exactly. Use MIN_MAX or QUANTILES for its feature type in `normalization_mapping`."
+            f"The signed log (`signed_log_features` or `tactile_signed_log_channels`) maps '{key}', which is "
+            "normalised with MEAN_STD: mean and std do not carry through a log exactly. Use MIN_MAX or QUANTILES "
+            "for its feature type in `normalization_mapping`."
         )
     for name in _ORDER_STATS:  # monotonic: order statistics map exactly
         if name in entry:
             entry[name][dims] = signed_log(
-                entry[name][dims], scale_for_key(key, config.signed_log_scale, config.signed_log_scales)
+                entry[name][dims], scale_for_key(key, config.signed_log_scale, config.signed_log_key_scales)
             )
     for name in ("mean", "std"):
         entry.pop(name, None)  # not meaningful in log space; MEAN_STD is refused above
@@ -312,9 +314,10 @@ def make_tdp_pre_post_processors(
     post = [
         UnnormalizerProcessorStep(features=config.output_features, norm_map=config.normalization_mapping, stats=stats)
     ]
-    if config.signed_log_features:
-        scales = {"scale": config.signed_log_scale, "scales": dict(config.signed_log_scales)}
-        pre.append(SignedLogProcessorStep(dims=dict(config.signed_log_features), **scales))
+    signed_log_dims = config.signed_log_dims
+    if signed_log_dims:
+        scales = {"scale": config.signed_log_scale, "scales": config.signed_log_key_scales}
+        pre.append(SignedLogProcessorStep(dims=signed_log_dims, **scales))
         if ACTION in config.signed_log_features:
             post.append(
                 SignedLogProcessorStep(dims={ACTION: list(config.signed_log_features[ACTION])}, inverse=True, **scales)

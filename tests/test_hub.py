@@ -86,6 +86,13 @@ def test_card_names_an_action_deadband_when_set():
     config = small_config(STATE_FEATURES, action_deadband_dims=[1], action_deadband=0.02)
     card = str(build_model_card(config, "local/pusht"))
     assert "| Action deadband (executed as 0 below) | dims [1]: 0.02 |" in card
+    assert "Tactile channels in signed log" not in card
+
+
+def test_card_names_tactile_channels_in_signed_log_when_set():
+    config = small_config(STATE_FEATURES, tactile_signed_log_channels=[1, 2], tactile_signed_log_scale=0.5)
+    card = str(build_model_card(config, "local/tactile_grasp"))
+    assert "| Tactile channels in signed log (scale 0.5) | [1, 2] |" in card
 
 
 def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(fake_hub, tiny_state_dataset, tmp_path):

@@ -161,6 +161,50 @@ def test_signed_log_refuses_mean_std_and_bad_dimensions():
         tactile_config(signed_log_features={"observation.force": [0]}).validate_features()
 
 
+def test_tactile_signed_log_channels_map_those_channels_of_every_pad_and_leave_the_others_linear():
+    config = tactile_config(tactile_layout=LAYOUT, tactile_signed_log_channels=[1, 2], tactile_signed_log_scale=0.5)
+    config.validate_features()
+    pads, channels, rows, cols = LAYOUT
+    expected_dims = [
+        (p * channels + c) * rows * cols + i for p in range(pads) for c in (1, 2) for i in range(rows * cols)
+    ]
+    assert config.signed_log_dims == {"observation.tactile": expected_dims}
+    raw = stats_of({**data(), "observation.tactile": tactile_frames()})
+    pre, post = make_tdp_pre_post_processors(config, raw)
+    tactile = torch.as_tensor(tactile_frames(4, seed=3))
+    out = pre({"observation.state": torch.zeros(4, 3), "observation.tactile": tactile, "action": torch.zeros(4, 2)})
+    grid = out["observation.tactile"].reshape(4, *LAYOUT)
+    # slip (pooled per channel, in log space): 2 (slog(x) − slog(min)) / (slog(max) − slog(min)) − 1
+    slip_raw = tactile.reshape(4, *LAYOUT)[:, :, 1:].double()
+    lo, hi = 0.0, float(signed_log(np.float64(raw["observation.tactile"]["max"].reshape(LAYOUT)[:, 1:].max()), 0.5))
+    torch.testing.assert_close(
+        grid[:, :, 1:], (2 * signed_log(slip_raw, 0.5) / (hi - lo) - 1).float(), atol=1e-4, rtol=0
+    )
+    # depth stays linear over its pooled range
+    depth_raw = tactile.reshape(4, *LAYOUT)[:, :, 0].double()
+    depth_hi = float(raw["observation.tactile"]["max"].reshape(LAYOUT)[:, 0].max())
+    torch.testing.assert_close(grid[:, :, 0], (2 * depth_raw / depth_hi - 1).float(), atol=1e-4, rtol=0)
+    # slow slip is resolved finer than linearly: 0.5 → 1 cm/s spans several times more of the normalised range
+    slow = signed_log(torch.tensor([0.5, 1.0], dtype=torch.float64), 0.5)
+    assert float(slow[1] - slow[0]) / hi > 3 * 0.5 / 15.0
+    assert post(out["action"]).shape == (4, 2)  # the action is untouched by the tactile channels
+
+
+def test_tactile_signed_log_channels_need_a_layout_and_valid_channels():
+    with pytest.raises(ValueError, match="needs flat tactile vectors with a `tactile_layout`"):
+        tactile_config(tactile_encoder="mlp", tactile_signed_log_channels=[1]).validate_features()
+    with pytest.raises(ValueError, match=r"distinct channels in \[0, 3\) of the layout \(2, 3, 4, 5\), got \[3\]"):
+        tactile_config(tactile_layout=LAYOUT, tactile_signed_log_channels=[3]).validate_features()
+    with pytest.raises(ValueError, match="both `signed_log_features`"):
+        tactile_config(
+            tactile_layout=LAYOUT,
+            tactile_signed_log_channels=[1],
+            signed_log_features={"observation.tactile": [0]},
+        ).validate_features()
+    with pytest.raises(TDPConfigError, match="`tactile_signed_log_scale` must be > 0"):
+        tactile_config(tactile_signed_log_scale=0.0)
+
+
 def test_unbatched_tactile_vectors_get_the_batch_dimension():
     config = tactile_config(tactile_layout=LAYOUT)
     pre, _ = make_tdp_pre_post_processors(config, stats_of(data()))
