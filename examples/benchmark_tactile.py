@@ -120,7 +120,7 @@ MORE_DEMOS = ["--num_episodes=600"]
 # The pads' two slip channels (1, 2: cm/s) in signed log at s = 0.5 cm/s (`tdp_slip_log`). The expert's squeeze
 # answers slip between 0.5 and 1 cm/s (the dead band and the +15 % cap), 3-7 % of a channel that reaches 10-15 cm/s;
 # linear, that band is 0.07-0.1 of the normalised range, in signed log 0.24. Traced on validation seeds (README,
-# tactile step 24), `tdp` answers that band with a half to two thirds of the expert's rate and keeps squeezing
+# tactile step 24), `tdp` answers that band with a half to three quarters of the expert's rate and squeezes a little
 # below it: a response smoothed over slip. The scale is the expert's dead band, read off its rule, not tuned.
 SLIP_LOG = ["--policy.tactile_signed_log_channels=[1,2]", "--policy.tactile_signed_log_scale=0.5"]
 
