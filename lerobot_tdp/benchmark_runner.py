@@ -648,9 +648,29 @@ def comparison_pool(spec: BenchmarkSpec, results: dict, compare_with: Path | Non
                     f"{compare_with}: budget['{key}'] = {other['budget'].get(key)!r}, this run has "
                     f"{results['budget'][key]!r}; paired comparisons need the same seeds."
                 )
-        pool = {**results, "policies": {**other["policies"], **results["policies"]}}
+        here = results["policies"]
+        retrained = sorted(n for n, e in other["policies"].items() if n not in here and _retrained_here(e, here))
+        if retrained:
+            print(
+                f"{compare_with}: {retrained} left out of the comparisons: their weights are another training of "
+                "a run this run trained",
+                flush=True,
+            )
+        kept = {n: e for n, e in other["policies"].items() if n not in retrained}
+        pool = {**results, "policies": {**kept, **here}}
     pairs = [p for p in spec.comparisons if p[0] in results["policies"] or p[1] in results["policies"]]
     return pool, pairs
+
+
+_TRAINING_RECORD = ("train_run", "train_wall_min", "train_samples_per_s")
+
+
+def _retrained_here(entry: dict, here: dict) -> bool:
+    """Whether ``entry`` (a policy of another results file) was evaluated on a training of a run that this run's
+    policies were evaluated on another training of. Every variant evaluated on one training carries that
+    training's record (its run, wall time and throughput), so a different record is a different training."""
+    same_run = [e for e in here.values() if e.get("train_run") == entry.get("train_run")]
+    return bool(same_run) and all(any(e.get(k) != entry.get(k) for k in _TRAINING_RECORD) for e in same_run)
 
 
 def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:

@@ -434,6 +434,28 @@ def test_pusht_comparisons_can_pair_with_another_results_file_on_the_same_seeds(
         comparison_pool(spec, tuning, tmp_path / "other.json")
 
 
+def test_paired_comparisons_leave_out_another_files_variants_of_a_run_trained_again_here(tmp_path):
+    from lerobot_tdp.benchmark_runner import SEEDS, comparison_pool
+
+    spec = _load_example("benchmark_pusht").make_spec("state")
+    budget = {"eval_seed": SEEDS["validation"], "eval_episodes": 2, "episode_length": 300}
+    record = {"train_run": "tdp", "train_wall_min": 31.7, "train_samples_per_s": 420.0}
+    old = _paired_results([True, True], [False, False])["policies"]
+    earlier = {"tdp": {**old["a"], **record}, "tdp_warm_start": {**old["b"], **record}}
+    (tmp_path / "earlier.json").write_text(json.dumps({"budget": budget, "policies": earlier}))
+    # this run trained `tdp` again (another record) and evaluated `tdp` and `tdp_n12` on it
+    again = {**record, "train_wall_min": 28.0, "train_samples_per_s": 483.1}
+    run = {"budget": budget, "policies": {"tdp": {**old["b"], **again}, "tdp_n12": {**old["a"], **again}}}
+    pool, pairs = comparison_pool(spec, run, tmp_path / "earlier.json")
+    assert set(pool["policies"]) == {"tdp", "tdp_n12"}  # the earlier training's warm start is not paired
+    assert pool["policies"]["tdp"]["train_wall_min"] == 28.0
+    assert ("tdp_n12", "tdp", "clean") in pairs
+    # evaluated on the same training (the same record): kept
+    run["policies"] = {"tdp_n12": {**old["a"], **record}}
+    pool, _ = comparison_pool(spec, run, tmp_path / "earlier.json")
+    assert set(pool["policies"]) == {"tdp", "tdp_warm_start", "tdp_n12"}
+
+
 def test_a_finished_run_is_reused_only_with_the_flags_it_was_trained_with(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
