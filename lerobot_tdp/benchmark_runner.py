@@ -652,8 +652,8 @@ def comparison_pool(spec: BenchmarkSpec, results: dict, compare_with: Path | Non
         retrained = sorted(n for n, e in other["policies"].items() if n not in here and _retrained_here(e, here))
         if retrained:
             print(
-                f"{compare_with}: {retrained} left out of the comparisons: their weights are another training of "
-                "a run this run trained",
+                f"{compare_with}: {retrained} left out of the comparisons: they were evaluated on another training "
+                "(another training record) of a run this run trained",
                 flush=True,
             )
         kept = {n: e for n, e in other["policies"].items() if n not in retrained}
