@@ -40,7 +40,8 @@ between trainings, README step 18: the spec's ``replicas`` table); ``tdp_demos60
 ``tdp``'s recipe on twice the demonstrations (seeds 0-599), and their ``_steps1`` / ``_steps3`` / ``_steps4``
 variants run the warm start in another number of steps (README step 22: neither better); their ``_ws0.2`` /
 ``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run);
-``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log.
+``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log (README step
+24: not better).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
