@@ -670,7 +670,11 @@ def _retrained_here(entry: dict, here: dict) -> bool:
     policies were evaluated on another training of. Every variant evaluated on one training carries that
     training's record (its run, wall time and throughput), so a different record is a different training."""
     same_run = [e for e in here.values() if e.get("train_run") == entry.get("train_run")]
-    return bool(same_run) and all(any(e.get(k) != entry.get(k) for k in _TRAINING_RECORD) for e in same_run)
+    return bool(same_run) and not any(_same_training(e, entry) for e in same_run)
+
+
+def _same_training(a: dict, b: dict) -> bool:
+    return all(a.get(k) == b.get(k) for k in _TRAINING_RECORD)
 
 
 def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:

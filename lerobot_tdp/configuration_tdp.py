@@ -485,29 +485,30 @@ class TDPConfig(PreTrainedConfig):
         the elements of `tactile_signed_log_channels` (with the layout (pads, channels, rows, cols), element
         ((pad · channels) + channel) · rows · cols + taxel)."""
         dims = {key: list(d) for key, d in self.signed_log_features.items()}
-        if not self.tactile_signed_log_channels or self.tactile_layout is None:
-            return dims
-        pads, num_channels, rows, cols = self.tactile_layout
-        taxels = rows * cols
-        elements = [
-            (pad * num_channels + channel) * taxels + i
-            for pad in range(pads)
-            for channel in sorted(self.tactile_signed_log_channels)
-            for i in range(taxels)
-        ]
-        for key, ft in self.tactile_features.items():
-            if len(ft.shape) == 1:
-                dims[key] = list(elements)
+        keys = self._tactile_signed_log_keys()
+        if keys:
+            pads, num_channels, rows, cols = self.tactile_layout
+            taxels = rows * cols
+            channels = sorted(self.tactile_signed_log_channels)
+            elements = [
+                (p * num_channels + c) * taxels + i for p in range(pads) for c in channels for i in range(taxels)
+            ]
+            dims.update({key: list(elements) for key in keys})
         return dims
 
     @property
     def signed_log_key_scales(self) -> dict[str, float]:
         """`signed_log_scales` plus `tactile_signed_log_scale` for the tactile keys `signed_log_dims` maps."""
-        scales = dict(self.signed_log_scales)
-        for key in self.signed_log_dims:
-            if key not in self.signed_log_features:
-                scales[key] = self.tactile_signed_log_scale
-        return scales
+        return {
+            **self.signed_log_scales,
+            **dict.fromkeys(self._tactile_signed_log_keys(), self.tactile_signed_log_scale),
+        }
+
+    def _tactile_signed_log_keys(self) -> list[str]:
+        """The flat tactile vectors `tactile_signed_log_channels` applies to (none without a layout)."""
+        if not self.tactile_signed_log_channels or self.tactile_layout is None:
+            return []
+        return [key for key, ft in self.tactile_features.items() if len(ft.shape) == 1]
 
     # --- LeRobot contract ------------------------------------------------------------------------------
     @property
