@@ -41,7 +41,8 @@ between trainings, README step 18: the spec's ``replicas`` table); ``tdp_demos60
 variants run the warm start in another number of steps (README step 22: neither better); their ``_ws0.2`` /
 ``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run);
 ``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log (README step
-24: not better).
+24: not better); ``tdp_steady_close`` and its seed replicas on the same seeds demonstrated by an expert whose close
+a policy can observe (a constant squeeze rate until the pads touch; README step 25).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -124,6 +125,14 @@ MORE_DEMOS = ["--num_episodes=600"]
 # tactile step 24), `tdp` answers that band with a half to three quarters of the expert's rate and squeezes a little
 # below it: a response smoothed over slip. The scale is the expert's dead band, read off its rule, not tuned.
 SLIP_LOG = ["--policy.tactile_signed_log_channels=[1,2]", "--policy.tactile_signed_log_scale=0.5"]
+# The same seeds with an expert whose close a policy can observe (`tdp_steady_close`): the fingers held open at
+# -0.1 N instead of -2 N and the squeeze raised by a constant 0.075 a tick until both pads touch, instead of a jump
+# to 0.3 N at the largest rate held for the 6-8 ticks the fingers still travel. The default close ends at a moment
+# nothing observed marks (the command is hidden against copycat) and `tdp` squeezes on through it, ending its
+# close ~0.5 N high (README, tactile step 24); this one changes its rate only where the hand reaches the grasp
+# height and where the pads touch. Chosen on the expert alone (validation seeds 50000-50199: 99.0 / 100 %, touch at
+# 0.38 N, 133 ticks to success against 99.5 / 100 %, 0.30 N, 132), not on a policy.
+STEADY_CLOSE = ['--expert_options={"close_rate": 0.075, "open_force": -0.1}']
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -151,6 +160,8 @@ DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three 
 TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
 SLIP_LOG_REPLICAS = {seed: f"tdp_slip_log_seed{seed}" for seed in TRAIN_SEEDS}
 SLIP_LOG_TRAININGS = ["tdp_slip_log", *SLIP_LOG_REPLICAS.values()]
+STEADY_CLOSE_REPLICAS = {seed: f"tdp_steady_close_seed{seed}" for seed in TRAIN_SEEDS}
+STEADY_CLOSE_TRAININGS = ["tdp_steady_close", *STEADY_CLOSE_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -182,6 +193,12 @@ RUNS = {
     # the slip channels in signed log, three trainings to compare with `tdp`'s three
     "tdp_slip_log": Run("tdp", [*TDP_BEST, *SLIP_LOG, *NO_COPYCAT]),
     **{name: Run("tdp", [*TDP_BEST, *SLIP_LOG, *NO_COPYCAT], seed=seed) for seed, name in SLIP_LOG_REPLICAS.items()},
+    # the expert's observable close, three trainings to compare with `tdp`'s three
+    "tdp_steady_close": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="steady_close"),
+    **{
+        name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="steady_close", seed=seed)
+        for seed, name in STEADY_CLOSE_REPLICAS.items()
+    },
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -244,6 +261,7 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DEMOS600_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SLIP_LOG_TRAININGS},
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in STEADY_CLOSE_TRAININGS},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -405,6 +423,7 @@ SPEC = BenchmarkSpec(
         "easing": EASING,
         "easing0.002": EASING_GENTLE,
         "demos600": MORE_DEMOS,
+        "steady_close": STEADY_CLOSE,
     },
     train_common=matched_train_args,
     replicas={
@@ -415,11 +434,17 @@ SPEC = BenchmarkSpec(
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
         "tdp_demos600": DEMOS600_TRAININGS,
         "tdp_slip_log": SLIP_LOG_TRAININGS,
+        "tdp_steady_close": STEADY_CLOSE_TRAININGS,
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
     },
-    replica_comparisons=[("tdp_rate_log", "tdp_no_deadband"), ("tdp_demos600", "tdp"), ("tdp_slip_log", "tdp")],
+    replica_comparisons=[
+        ("tdp_rate_log", "tdp_no_deadband"),
+        ("tdp_demos600", "tdp"),
+        ("tdp_slip_log", "tdp"),
+        ("tdp_steady_close", "tdp"),
+    ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),

@@ -38,7 +38,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..dataset_tools import tactile_feature
-from ..experts.tactile_grasp_expert import SLIP_GAIN
+from ..experts.tactile_grasp_expert import OPEN_FORCE, SLIP_GAIN
 from .tasks import PerturbationBursts, Task, record_expert_episode
 
 try:  # the [tactile] extra; the constants and helpers below (what TactileGraspEnvConfig reads) work without it
@@ -467,7 +467,7 @@ class TactileGraspTask(Task):
     obs_types = tuple(COLLECT_OBS_TYPES)
     # A parameter added later must default to the behaviour before it: collections that do not record it are
     # read as made with its default.
-    expert_defaults = {"slip_gain": SLIP_GAIN, "ease_rate": 0.0}
+    expert_defaults = {"slip_gain": SLIP_GAIN, "ease_rate": 0.0, "close_rate": 0.0, "open_force": OPEN_FORCE}
 
     def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
         self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode

@@ -18,6 +18,15 @@ disturbed), 132 ticks to success on average instead of 181. ``--expert_options='
 Privileged state is used only for the box's position (approach) and its height (whether it still rests on the
 table). It never sees mass, friction or crush force.
 
+``close_rate`` > 0 closes in a way a policy can observe: the squeeze rises by that many signed-log units a tick,
+from the open force, until both pads touch, and the lift starts from the squeeze reached. The default (0) moves the
+command to the touch force (0.3 N) at the env's largest rate and holds it until the pads touch, which happens
+6-8 ticks later: the rate drops from +0.25 to 0 at a moment nothing in the observation marks (the command itself
+is hidden from ``tdp`` against copycat), and a learned policy squeezes on through it (README, tactile step 25).
+``open_force`` (−2 N by default) is the squeeze that holds the fingers open; at ``open_force`` = −0.1 N and
+``close_rate`` = 0.075 the close takes 30 ticks (29-31) and touches at 0.39 N (0.37-0.41), 133 ticks to success
+on validation seeds 50000-50039 against the default's 131, none crushed.
+
 ``FixedForceGrasp`` is the tactile-blind baseline: the same motion with one constant squeeze force.
 """
 
@@ -43,8 +52,11 @@ REGRASP_RISE = 0.008  # m the pads may slide up a resting box before the hand re
 class _GraspMotion:
     """Approach → close → lift, shared by the expert and the blind baseline; subclasses choose the force."""
 
-    def __init__(self, noise_std: float = 0.0):
+    def __init__(self, noise_std: float = 0.0, open_force: float = OPEN_FORCE):
+        if not open_force < 0:
+            raise ValueError(f"open_force must be < 0 N (it holds the fingers open), got {open_force}.")
         self.noise_std = noise_std
+        self.open_force = float(open_force)
         self.reset()
 
     def reset(self, seed: int | None = None):
@@ -60,7 +72,7 @@ class _GraspMotion:
         hand_z = float(env.data.qpos[env._hand_qpos[2]])
         if self.z_target is None:
             self.z_target = hand_z
-        grip = OPEN_FORCE
+        grip = self.open_force
         if self.phase == "approach":
             self.z_target = max(GRASP_Z, self.z_target - DESCEND_STEP)
             if self.z_target == GRASP_Z and abs(hand_z - GRASP_Z) < 0.002:
@@ -96,22 +108,41 @@ class TactileGraspExpert(_GraspMotion):
     (down to the touch force) until the pads slip again, so the squeeze hunts the force that just holds the box
     and the demonstrations show a squeeze above it being eased; 0 (the default) never lowers a held squeeze."""
 
-    def __init__(self, slip_gain: float = SLIP_GAIN, ease_rate: float = 0.0, noise_std: float = 0.0):
+    def __init__(
+        self,
+        slip_gain: float = SLIP_GAIN,
+        ease_rate: float = 0.0,
+        close_rate: float = 0.0,
+        open_force: float = OPEN_FORCE,
+        noise_std: float = 0.0,
+    ):
         if not slip_gain > 0:
             raise ValueError(f"slip_gain must be > 0 (squeeze increase per tick per cm/s of slip), got {slip_gain}.")
         if not 0 <= ease_rate < 1:
             raise ValueError(
                 f"ease_rate must be in [0, 1) (squeeze fraction eased a tick without slip), got {ease_rate}."
             )
+        from ..envs.tactile_grasp import SQUEEZE_RATE_MAX  # here: that module imports this one's defaults
+
+        if not 0 <= close_rate <= SQUEEZE_RATE_MAX:
+            raise ValueError(
+                f"close_rate must be in [0, {SQUEEZE_RATE_MAX}] (signed-log squeeze increase a tick while closing; "
+                f"0 = straight to the touch force), got {close_rate}."
+            )
         self.slip_gain = float(slip_gain)
         self.ease_rate = float(ease_rate)
-        super().__init__(noise_std)
+        self.close_rate = float(close_rate)
+        super().__init__(noise_std, open_force)
 
     def reset(self, seed: int | None = None):
         super().reset(seed)
-        self.force = TOUCH_FORCE
+        self.force = TOUCH_FORCE if self.close_rate == 0 else self.open_force
 
     def closing_force(self) -> float:
+        if self.close_rate > 0 and self.phase == "close":
+            from ..envs.tactile_grasp import squeeze_exp, squeeze_log
+
+            self.force = squeeze_exp(squeeze_log(self.force) + self.close_rate)
         return self.force
 
     def lifting_force(self, env) -> tuple[float, float]:
