@@ -161,6 +161,42 @@ def test_an_easing_expert_lowers_a_held_squeeze_without_slip_and_still_lifts():
         TactileGraspExpert(ease_rate=1.0)
 
 
+def test_a_steady_close_changes_the_squeeze_rate_only_where_the_hand_arrives_and_the_pads_touch():
+    """The default close jumps the squeeze to the touch force and holds it while the fingers travel on (the rate
+    drops at a moment nothing observed marks); with ``close_rate`` the rate is that constant from the tick the
+    hand reaches the grasp height until the tick both pads touch, and the box is still lifted."""
+    env = TactileGraspEnv()
+
+    def close_rates(expert, seed):
+        env.reset(seed=seed)
+        expert.reset(seed)
+        rates, touched_at, info = [], None, {}
+        for _ in range(300):
+            action = expert.act(env)
+            if expert.phase == "close":
+                rates.append(float(action[3]))
+            elif touched_at is None and expert.phase == "lift":
+                touched_at = float(env.command[3])
+            *_, terminated, _, info = env.step(action)
+            if terminated:
+                break
+        return np.array(rates), touched_at, info["is_success"]
+
+    for seed in range(3):
+        rates, touch_force, success = close_rates(TactileGraspExpert(close_rate=0.075, open_force=-0.1), seed)
+        assert success and len(rates) > 20, (seed, len(rates))
+        np.testing.assert_allclose(rates, 0.075, atol=1e-6)
+        assert 0.3 < touch_force < 0.5, touch_force
+        default_rates, default_touch, success = close_rates(TactileGraspExpert(), seed)
+        assert success and default_touch == pytest.approx(0.3, abs=1e-3)
+        held = np.abs(default_rates) < 1e-6
+        assert default_rates.max() > 0.2 and held[-1] and 5 <= held.sum() < len(default_rates), default_rates
+    with pytest.raises(ValueError, match="close_rate must be in"):
+        TactileGraspExpert(close_rate=0.3)
+    with pytest.raises(ValueError, match="open_force must be < 0"):
+        TactileGraspExpert(open_force=0.0)
+
+
 def test_the_expert_finds_the_squeeze_before_its_pads_slide_off_a_resting_box():
     """The first expert version (slip gain 0.05) squeezed up so slowly that its pads slid up heavy boxes and it went
     back down to re-grasp them; at the default gain it lifts the same boxes without a re-grasp, sooner."""
@@ -219,7 +255,8 @@ def test_collected_dataset_round_trips(tmp_path):
     log = json.loads((root / "meta" / "collection.json").read_text())
     assert log["task"] == "tactile_grasp" and all(e["success"] for e in log["episodes"])
     expert = TactileGraspExpert()
-    assert log["expert"] == {"slip_gain": expert.slip_gain, "ease_rate": expert.ease_rate}  # defaults included
+    defaults = {"slip_gain": expert.slip_gain, "ease_rate": expert.ease_rate, "close_rate": 0.0}
+    assert log["expert"] == {**defaults, "open_force": expert.open_force}  # defaults included
     ds = LeRobotDataset("local/tactile_grasp_image", root=root)
     assert ds.num_episodes == 2
     frame = ds[0]
