@@ -293,7 +293,8 @@ def plot_rollout(checkpoint: Path, seed: int, chunk: int, kick_offset: int, out:
 
 def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: list[str] | None = None) -> dict:
     """One closed-loop tactile grasp episode of a checkpoint: per tick the commanded squeeze, the slip speed the
-    pads read, the force that holds the box and the crush force (hidden from the policy), boundary ticks."""
+    pads read, whether both pads touch the box, the force that holds it and the crush force (hidden from the
+    policy), boundary ticks."""
     import torch
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
@@ -309,7 +310,7 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
     h = env.hidden
     torch.manual_seed(0)
     policy.reset()
-    trace = {"squeeze": [], "slip": [], "hold": [], "lift_mm": []}
+    trace = {"squeeze": [], "slip": [], "touch": [], "hold": [], "lift_mm": []}
     info = {}
     for _ in range(300):
         keys = {
@@ -324,6 +325,7 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
         load = 1.0 + (h.pull_fraction if info["disturbed"] else 0.0)
         trace["squeeze"].append(float(env.command[3]))  # the squeeze commanded (in rate mode: after the rate)
         trace["slip"].append(env.slip_speed())
+        trace["touch"].append(env.both_pads_touch())
         trace["hold"].append(load * h.mass * GRAVITY / (2 * h.friction))
         trace["lift_mm"].append(1e3 * info["lift"])
         if terminated:

@@ -20,6 +20,7 @@ workers trained 2.1× faster than LeRobot's default threading (measured on the t
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -221,10 +222,24 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
     log = log_path.read_text()
     return {
         "checkpoint_dir": out,
+        "weights_sha256": weights_digest(final),
         "samples_per_s": train_samples_per_s(log),
         "checkpoint_wall_min": checkpoint_minutes(log),
         **stats,
     }
+
+
+def weights_digest(checkpoint: Path) -> str | None:
+    """SHA-256 of a checkpoint's ``model.safetensors`` (None where there is none): names a training exactly, so
+    results from two files pair only when they were evaluated on the same weights."""
+    weights = checkpoint / "model.safetensors"
+    if not weights.exists():
+        return None
+    digest = hashlib.sha256()
+    with weights.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _budget_flags(args: list[str]) -> list[str]:
@@ -496,6 +511,7 @@ def run_benchmark(
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
+        entry["train_weights_sha256"] = run["weights_sha256"]
         entry["machine"], entry["software"] = machine, software
         policies[name] = entry
         if tier.curve_steps and (curves_wanted is True or (curves_wanted and name in curves_wanted)):
@@ -668,12 +684,15 @@ _TRAINING_RECORD = ("train_run", "train_wall_min", "train_samples_per_s")
 def _retrained_here(entry: dict, here: dict) -> bool:
     """Whether ``entry`` (a policy of another results file) was evaluated on a training of a run that this run's
     policies were evaluated on another training of. Every variant evaluated on one training carries that
-    training's record (its run, wall time and throughput), so a different record is a different training."""
+    training's record (its run, wall time and throughput, and since 2026-12-18 its weights' digest, which alone
+    decides where both entries have it), so a different record is a different training."""
     same_run = [e for e in here.values() if e.get("train_run") == entry.get("train_run")]
     return bool(same_run) and not any(_same_training(e, entry) for e in same_run)
 
 
 def _same_training(a: dict, b: dict) -> bool:
+    if a.get("train_weights_sha256") and b.get("train_weights_sha256"):
+        return a.get("train_run") == b.get("train_run") and a["train_weights_sha256"] == b["train_weights_sha256"]
     return all(a.get(k) == b.get(k) for k in _TRAINING_RECORD)
 
 

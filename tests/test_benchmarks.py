@@ -454,6 +454,28 @@ def test_paired_comparisons_leave_out_another_files_variants_of_a_run_trained_ag
     run["policies"] = {"tdp_n12": {**old["a"], **record}}
     pool, _ = comparison_pool(spec, run, tmp_path / "earlier.json")
     assert set(pool["policies"]) == {"tdp", "tdp_warm_start", "tdp_n12"}
+    # where both carry the weights' digest it decides alone: the same weights trained at another speed pair ...
+    digest = {"train_weights_sha256": "ab" * 32}
+    earlier = {name: {**entry, **digest} for name, entry in earlier.items()}
+    (tmp_path / "earlier.json").write_text(json.dumps({"budget": budget, "policies": earlier}))
+    run["policies"] = {"tdp_n12": {**old["a"], **again, **digest}}
+    pool, _ = comparison_pool(spec, run, tmp_path / "earlier.json")
+    assert set(pool["policies"]) == {"tdp", "tdp_warm_start", "tdp_n12"}
+    # ... and other weights with the same record do not
+    run["policies"] = {"tdp_n12": {**old["a"], **record, "train_weights_sha256": "cd" * 32}}
+    pool, _ = comparison_pool(spec, run, tmp_path / "earlier.json")
+    assert set(pool["policies"]) == {"tdp_n12"}
+
+
+def test_the_weights_digest_names_a_checkpoints_weights(tmp_path):
+    from lerobot_tdp.benchmark_runner import weights_digest
+
+    assert weights_digest(tmp_path) is None
+    (tmp_path / "model.safetensors").write_bytes(b"weights")
+    first = weights_digest(tmp_path)
+    assert len(first) == 64 and weights_digest(tmp_path) == first
+    (tmp_path / "model.safetensors").write_bytes(b"weights, trained again")
+    assert weights_digest(tmp_path) != first
 
 
 def test_a_finished_run_is_reused_only_with_the_flags_it_was_trained_with(tmp_path, monkeypatch):
@@ -555,7 +577,9 @@ def test_a_finished_collection_is_reused_only_if_made_the_same_way(tmp_path, mon
 
     _write_collection_record(flags, tmp_path / "data", expert={"slip_gain": 0.05})  # the first expert version
     with pytest.raises(
-        ValueError, match=r"expert: recorded \{'slip_gain': 0.05, 'ease_rate': 0.0\}, asked \{'slip_gain': 0.3,"
+        ValueError,
+        match=r"expert: recorded \{'slip_gain': 0.05, 'ease_rate': 0.0, 'close_rate': 0.0, 'open_force': "
+        r"-2.0\}, asked \{'slip_gain': 0.3,",
     ):
         benchmark_runner.collect(spec.collect_args, tier, tmp_path / "data", tmp_path / "collect.log")
     _write_collection_record(flags, tmp_path / "data", episodes=[{"saved": True}])
