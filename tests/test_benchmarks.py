@@ -839,7 +839,8 @@ def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tm
     )
     monkeypatch.setattr(benchmark_runner, "dataset_summary", lambda *a: {})
     run = {"checkpoint_dir": tmp_path / "run", "samples_per_s": 1.0, "checkpoint_wall_min": {3000: 1.0}, "wall_s": 60.0}
-    monkeypatch.setattr(benchmark_runner, "train", lambda *a: {**run, "peak_rss_mb": 1.0})
+    trained = {**run, "peak_rss_mb": 1.0, "weights_sha256": "ab" * 32}  # what train() returns
+    monkeypatch.setattr(benchmark_runner, "train", lambda *a: trained)
     monkeypatch.setattr(benchmark_runner, "checkpoint_tick_latency", lambda *a: {"mean": 1.0, "p99": 1.0, "max": 1.0})
     monkeypatch.setattr(benchmark_runner, "write_results", lambda *a, **k: None)
 
@@ -863,6 +864,7 @@ def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tm
     assert results["software"]["lerobot"] == version("lerobot") and results["software"]["torch"] == version("torch")
     assert results["policies"]["tdp"]["software"] == results["software"]  # kept with the entry when merged later
     assert results["curves"]["tdp"][0]["train_wall_min"] == 1.0
+    assert results["policies"]["tdp"]["train_weights_sha256"] == trained["weights_sha256"]  # names the training
 
     evaluated.clear()
     results = benchmark_runner.run_benchmark(
