@@ -22,10 +22,11 @@ table). It never sees mass, friction or crush force.
 from the open force, until both pads touch, and the lift starts from the squeeze reached. The default (0) moves the
 command to the touch force (0.3 N) at the env's largest rate and holds it until the pads touch, which happens
 6-8 ticks later: the rate drops from +0.25 to 0 at a moment nothing in the observation marks (the command itself
-is hidden from ``tdp`` against copycat), and a learned policy squeezes on through it (README, tactile step 25).
+is hidden from ``tdp`` against copycat), and a learned policy squeezes on through it (README, tactile step 24).
 ``open_force`` (−2 N by default) is the squeeze that holds the fingers open; at ``open_force`` = −0.1 N and
-``close_rate`` = 0.075 the close takes 30 ticks (29-31) and touches at 0.39 N (0.37-0.41), 133 ticks to success
-on validation seeds 50000-50039 against the default's 131, none crushed.
+``close_rate`` = 0.075 the close takes 30 ticks (29-31) and touches at 0.38 N (0.34-0.41), on validation seeds
+50000-50199 99.0 / 100 % (clean / disturbed) in 133 ticks against the default's 99.5 / 100 % in 132. A policy
+trained on it closes as it does, and crushes as often (README, tactile step 25).
 
 ``FixedForceGrasp`` is the tactile-blind baseline: the same motion with one constant squeeze force.
 """
