@@ -42,7 +42,9 @@ variants run the warm start in another number of steps (README step 22: neither 
 ``_ws0.3`` variants re-noise a little less or more than 0.25 (0.3: the same within noise; 0.2 not yet run);
 ``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log (README step
 24: not better); ``tdp_steady_close`` and its seed replicas on the same seeds demonstrated by an expert whose close
-a policy can observe (a constant squeeze rate until the pads touch; README step 25).
+a policy can observe (a constant squeeze rate until the pads touch; README step 25); ``tdp_dagger`` and its seed
+replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
+while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -133,6 +135,37 @@ SLIP_LOG = ["--policy.tactile_signed_log_channels=[1,2]", "--policy.tactile_sign
 # height and where the pads touch. Chosen on the expert alone (validation seeds 50000-50199: 99.0 / 100 %, touch at
 # 0.38 N, 133 ticks to success against 99.5 / 100 %, 0.30 N, 132), not on a policy.
 STEADY_CLOSE = ['--expert_options={"close_rate": 0.075, "open_force": -0.1}']
+# DAgger (`tdp_dagger`): the tier's 300 demonstrations (the same seeds, the same frames) and 300 episodes on the
+# seeds after them that `tdp`'s seed-1000 checkpoint drives, as it is evaluated (warm start, deadband), while the
+# expert labels every tick from the command the policy reached. The crushes come from states the expert never
+# meets (a squeeze already above its own, a burst of slip near lift-off: README, tactile steps 16 and 23-25); these
+# episodes are the policy's own states, labelled. The control is `tdp_demos600`: 600 expert demonstrations.
+DAGGER_EPISODES = 300
+
+
+def dagger_collection(work: Path) -> list[str]:
+    """The DAgger collection's flags for this work dir: `tdp`'s trained checkpoint (the runner's seed 1000),
+    linked with the deadband its evaluation uses, drives the last DAGGER_EPISODES of 600 episodes."""
+    import json
+
+    from lerobot_tdp.benchmark_runner import checkpoint_with_postprocessor
+
+    checkpoint = work / "train" / "tdp" / "checkpoints" / "last" / "pretrained_model"
+    if not (checkpoint / "model.safetensors").exists():
+        raise FileNotFoundError(
+            f"the DAgger collection is driven by `tdp`'s checkpoint, and {checkpoint} holds none yet: run "
+            "`python examples/benchmark_tactile.py --policies=tdp` (same --tier, --seeds and --work_dir) first."
+        )
+    driver = work / "train" / "tdp_dagger_driver"
+    if not (driver / "model.safetensors").exists():
+        checkpoint_with_postprocessor(checkpoint, HOLD, driver)
+    return [
+        f"--num_episodes={2 * DAGGER_EPISODES}",
+        f"--dagger_episodes={DAGGER_EPISODES}",
+        f"--dagger_policy_path={driver}",
+        f"--dagger_policy_overrides={json.dumps(WARM_START)}",
+    ]
+
 
 TIERS = {
     "smoke": smoke_tier(30),
@@ -162,6 +195,8 @@ SLIP_LOG_REPLICAS = {seed: f"tdp_slip_log_seed{seed}" for seed in TRAIN_SEEDS}
 SLIP_LOG_TRAININGS = ["tdp_slip_log", *SLIP_LOG_REPLICAS.values()]
 STEADY_CLOSE_REPLICAS = {seed: f"tdp_steady_close_seed{seed}" for seed in TRAIN_SEEDS}
 STEADY_CLOSE_TRAININGS = ["tdp_steady_close", *STEADY_CLOSE_REPLICAS.values()]
+DAGGER_REPLICAS = {seed: f"tdp_dagger_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -198,6 +233,12 @@ RUNS = {
     **{
         name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="steady_close", seed=seed)
         for seed, name in STEADY_CLOSE_REPLICAS.items()
+    },
+    # DAgger: the 300 demonstrations and 300 episodes `tdp` drove, labelled by the expert (three trainings)
+    "tdp_dagger": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="dagger"),
+    **{
+        name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="dagger", seed=seed)
+        for seed, name in DAGGER_REPLICAS.items()
     },
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
@@ -262,6 +303,7 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DEMOS600_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SLIP_LOG_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in STEADY_CLOSE_TRAININGS},
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -366,6 +408,9 @@ COMPARISONS = [
     ("tdp_recovery_hand_only", "tdp_hand_motion", "disturbed"),
     ("tdp_hand_motion", "tdp_hand_motion_no_tactile", "clean"),
     ("tdp_hand_motion", "tdp_hand_motion_ddim2", "clean"),
+    # DAgger against the checkpoint that drove its episodes (paired seeds, one training each)
+    ("tdp_dagger", "tdp", "clean"),
+    ("tdp_dagger", "tdp", "disturbed"),
 ]
 
 
@@ -424,6 +469,7 @@ SPEC = BenchmarkSpec(
         "easing0.002": EASING_GENTLE,
         "demos600": MORE_DEMOS,
         "steady_close": STEADY_CLOSE,
+        "dagger": dagger_collection,
     },
     train_common=matched_train_args,
     replicas={
@@ -435,6 +481,7 @@ SPEC = BenchmarkSpec(
         "tdp_demos600": DEMOS600_TRAININGS,
         "tdp_slip_log": SLIP_LOG_TRAININGS,
         "tdp_steady_close": STEADY_CLOSE_TRAININGS,
+        "tdp_dagger": DAGGER_TRAININGS,
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
@@ -444,6 +491,8 @@ SPEC = BenchmarkSpec(
         ("tdp_demos600", "tdp"),
         ("tdp_slip_log", "tdp"),
         ("tdp_steady_close", "tdp"),
+        ("tdp_dagger", "tdp"),
+        ("tdp_dagger", "tdp_demos600"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),

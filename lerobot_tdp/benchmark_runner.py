@@ -128,7 +128,9 @@ class BenchmarkSpec:
     # Further collections from seed 0, each with its own extra lerobot-tdp-collect flags (e.g. recovery
     # perturbations; ``--num_episodes=N`` for more seeds than the tier's): name → flags. Collected into
     # <work>/data_<name> when a chosen run needs it.
-    extra_collections: dict[str, list[str]] = field(default_factory=dict)
+    # A callable instead of flags takes the work dir and returns them (a collection that needs an earlier run's
+    # output, e.g. a DAgger collection driven by a trained checkpoint), raising if that output is not there yet.
+    extra_collections: dict[str, list[str] | Callable[[Path], list[str]]] = field(default_factory=dict)
     # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes, the
     # condition's env flags) → {metric: [value per episode]}; each metric's mean (in %) joins the scores as
     # "pc_<metric>".
@@ -385,7 +387,7 @@ def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
 
 
 # Collection settings that collections made before them do not record, with the value those collections had.
-SETTINGS_ADDED_LATER = {"record_after_success": 0}
+SETTINGS_ADDED_LATER = {"record_after_success": 0, "dagger": None}
 
 
 def check_collection(collect_flags: list[str], root: Path) -> None:
@@ -420,14 +422,22 @@ def collection_summary(collect_args: list[str], collection: dict) -> dict:
     }
 
 
+def extra_collection_flags(spec: BenchmarkSpec, name: str, work: Path) -> list[str]:
+    """The flags of the extra collection ``name`` (a callable's, for this work dir)."""
+    flags = spec.extra_collections[name]
+    return list(flags(work) if callable(flags) else flags)
+
+
 def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, Path]) -> dict:
     """The demonstrations' summary, plus each extra collection a chosen run trained on."""
     summary = collection_summary(spec.collect_args, collection)
+    work = datasets["demos"].parent
     extra = {
         name: collection_summary(
-            [*spec.collect_args, *flags], json.loads((datasets[name] / "meta" / "collection.json").read_text())
+            [*spec.collect_args, *extra_collection_flags(spec, name, work)],
+            json.loads((datasets[name] / "meta" / "collection.json").read_text()),
         )
-        for name, flags in spec.extra_collections.items()
+        for name in spec.extra_collections
         if name in datasets
     }
     return {**summary, "extra_collections": extra} if extra else summary
@@ -444,7 +454,8 @@ def prepare_datasets(spec: BenchmarkSpec, tier: Tier, work: Path, variants: list
     for name in sorted(needed - {"demos"}):
         target = work / f"data_{name}"
         if name in spec.extra_collections:
-            collect([*spec.collect_args, *spec.extra_collections[name]], tier, target, work / f"collect_{name}.log")
+            flags = extra_collection_flags(spec, name, work)
+            collect([*spec.collect_args, *flags], tier, target, work / f"collect_{name}.log")
         elif name in spec.derived_datasets:
             if not (target / "meta" / "info.json").exists():
                 spec.derived_datasets[name](data, target)

@@ -7,6 +7,12 @@ so the dataset depends only on ``--seed`` and ``--num_episodes``. Failed attempt
 ``meta/collection.json`` and skipped unless ``--keep_failed=true``. The dataset is written to a sibling
 staging folder and moved to ``--root`` only once finalised: an interrupted run leaves nothing at
 ``--root``.
+
+DAgger (``lerobot_tdp.dagger``): with ``--dagger_policy_path`` a trained policy drives the last
+``--dagger_episodes`` episodes, on the seeds after the expert's own, while the expert labels every tick:
+
+    lerobot-tdp-collect --task=tactile_grasp --num_episodes=600 --dagger_episodes=300 \
+        --dagger_policy_path=outputs/train/tdp/checkpoints/last/pretrained_model --root=data/tactile_dagger
 """
 
 from __future__ import annotations
@@ -73,6 +79,17 @@ class CollectConfig:
     # The expert's tunable parameters, as JSON, e.g. '{"slip_gain": 0.05}' for the tactile grasp's first expert
     # version; unknown names are an error. The parameters used (defaults included) go into meta/collection.json.
     expert_options: dict[str, float] | None = None
+    # DAgger (Ross et al. 2011): a trained checkpoint (a `pretrained_model` folder) whose actions are executed in
+    # the last `dagger_episodes` of the num_episodes, on the seeds after the expert's own episodes, while the
+    # expert labels every tick with the action it would take from the state the policy reached. Those episodes
+    # are saved whatever their outcome: their failures are the states a policy needs labels for. The checkpoint's
+    # weights digest goes into meta/collection.json. Tasks whose expert supports it: the tactile grasp.
+    dagger_policy_path: Path | None = None
+    # How many of the num_episodes the policy drives (default with a policy path: all of them).
+    dagger_episodes: int | None = None
+    # Overrides of the checkpoint's config for those episodes, as lerobot-eval takes them, e.g.
+    # '["--policy.boundary_init=warm_start"]'.
+    dagger_policy_overrides: list[str] | None = None
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -95,8 +112,49 @@ class CollectConfig:
         if self.max_attempts < self.num_episodes:
             raise ValueError(f"--max_attempts={self.max_attempts} is below --num_episodes={self.num_episodes}.")
         get_task(self.task).check_obs_type(self.obs_type)
+        self._check_dagger()
         self.expert  # validates the expert options  # noqa: B018
         self.perturbation  # validates the perturbation fields  # noqa: B018
+
+    def _check_dagger(self) -> None:
+        if self.dagger_policy_path is None:
+            if self.dagger_episodes or self.dagger_policy_overrides:
+                raise ValueError("--dagger_episodes and --dagger_policy_overrides need --dagger_policy_path.")
+            return
+        if not get_task(self.task).supports_dagger:
+            raise ValueError(f"--dagger_policy_path: the {self.task} expert cannot label states a policy drove to.")
+        self.dagger_policy_path = Path(self.dagger_policy_path)
+        if not (self.dagger_policy_path / "config.json").is_file():
+            raise ValueError(f"--dagger_policy_path={self.dagger_policy_path} is not a checkpoint (no config.json); "
+                             "pass a trained policy's pretrained_model folder.")  # fmt: skip
+        if self.dagger_episodes is None:
+            self.dagger_episodes = self.num_episodes
+        if not 1 <= self.dagger_episodes <= self.num_episodes:
+            raise ValueError(
+                f"--dagger_episodes must be in [1, --num_episodes={self.num_episodes}], got {self.dagger_episodes}."
+            )
+        if self.perturbation.enabled:
+            raise ValueError("--perturb_scale and --dagger_policy_path do not combine: an executed action is either "
+                             "the expert's perturbed or the policy's.")  # fmt: skip
+
+    @property
+    def expert_episodes(self) -> int:
+        """Episodes the expert drives itself, before those the policy drives."""
+        return self.num_episodes - (self.dagger_episodes or 0)
+
+    @property
+    def dagger(self) -> dict | None:
+        """What meta/collection.json records of the DAgger episodes (None without)."""
+        if self.dagger_policy_path is None:
+            return None
+        from .dagger import weights_sha256
+
+        return {
+            "policy_path": str(self.dagger_policy_path),
+            "weights_sha256": weights_sha256(self.dagger_policy_path),
+            "episodes": self.dagger_episodes,
+            "overrides": list(self.dagger_policy_overrides or []),
+        }
 
     @property
     def expert(self) -> dict[str, float]:
@@ -113,6 +171,7 @@ class CollectConfig:
             "perturbation": json.loads(json.dumps(asdict(self.perturbation))),
             "expert": self.expert,
             "record_after_success": self.record_after_success,
+            "dagger": self.dagger,
         }
 
     @property
@@ -123,22 +182,33 @@ class CollectConfig:
         )
 
 
-def _run_attempt(args: tuple[str, str, int, int, Perturbation, dict, int]) -> EpisodeRecord:
-    task_name, obs_type, seed, max_steps, perturbation, expert, after_success = args
-    return get_task(task_name).run_expert_episode(obs_type, seed, max_steps, perturbation, expert, after_success)
+def _run_attempt(args: tuple) -> EpisodeRecord:
+    task_name, obs_type, seed, max_steps, perturbation, expert, after_success, dagger = args
+    driver = {}
+    if dagger is not None:  # (policy path, overrides)
+        from .dagger import policy_driver
+
+        driver = {"driver": policy_driver(*dagger)}
+    return get_task(task_name).run_expert_episode(
+        obs_type, seed, max_steps, perturbation, expert, after_success, **driver
+    )
 
 
-def _attempt_args(cfg: CollectConfig, seed: int, expert: dict) -> tuple:
-    return (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, cfg.perturbation, expert, cfg.record_after_success)
+def _attempt_args(cfg: CollectConfig, seed: int, expert: dict, driven: bool) -> tuple:
+    dagger = (str(cfg.dagger_policy_path), tuple(cfg.dagger_policy_overrides or ())) if driven else None
+    perturbation = None if driven else cfg.perturbation
+    return (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, perturbation, expert, cfg.record_after_success, dagger)
 
 
-def attempts_in_seed_order(cfg: CollectConfig):
-    """Yield EpisodeRecords for seeds seed, seed+1, ... in order, computed by ``num_workers`` processes."""
-    seeds = iter(range(cfg.seed, cfg.seed + cfg.max_attempts))
+def attempts_in_seed_order(cfg: CollectConfig, first_seed: int | None = None, driven: bool = False):
+    """Yield EpisodeRecords for seeds first_seed (default ``cfg.seed``), +1, ... in order, computed by
+    ``num_workers`` processes; ``driven``: by the DAgger policy, the expert labelling."""
+    first_seed = cfg.seed if first_seed is None else first_seed
+    seeds = iter(range(first_seed, cfg.seed + cfg.max_attempts))
     expert = cfg.expert
     if cfg.num_workers == 1:
         for seed in seeds:
-            yield _run_attempt(_attempt_args(cfg, seed, expert))
+            yield _run_attempt(_attempt_args(cfg, seed, expert, driven))
         return
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited simulator or torch state
     with ctx.Pool(cfg.num_workers) as pool:
@@ -147,7 +217,7 @@ def attempts_in_seed_order(cfg: CollectConfig):
         def submit():
             seed = next(seeds, None)
             if seed is not None:
-                pending.append(pool.apply_async(_run_attempt, (_attempt_args(cfg, seed, expert),)))
+                pending.append(pool.apply_async(_run_attempt, (_attempt_args(cfg, seed, expert, driven),)))
 
         for _ in range(2 * cfg.num_workers):
             submit()
@@ -155,6 +225,10 @@ def attempts_in_seed_order(cfg: CollectConfig):
             record = pending.popleft().get()
             submit()
             yield record
+
+
+def _driven(record: EpisodeRecord) -> dict:
+    return {"driven_by_policy": True} if record.driven_by_policy else {}
 
 
 def collect(cfg: CollectConfig) -> Path:
@@ -175,18 +249,13 @@ def collect(cfg: CollectConfig) -> Path:
     log: list[dict] = []
     saved = 0
     bar = tqdm(total=cfg.num_episodes, desc=f"collect {task.name}/{cfg.obs_type}", unit="ep")
-    try:
-        for record in attempts_in_seed_order(cfg):
-            keep = record.success or cfg.keep_failed
-            log.append(
-                {
-                    "seed": record.seed,
-                    "success": record.success,
-                    "saved": keep,
-                    "length": record.length,
-                    "perturbed_ticks": record.perturbed_ticks,
-                }
-            )
+
+    def consume(records, wanted: int) -> None:
+        nonlocal saved
+        for record in records:
+            keep = record.success or cfg.keep_failed or record.driven_by_policy
+            entry = {"seed": record.seed, "success": record.success, "saved": keep, "length": record.length}
+            log.append({**entry, "perturbed_ticks": record.perturbed_ticks, **_driven(record)})
             if keep:
                 for frame in record.frames:
                     dataset.add_frame({**frame, "task": task.description})
@@ -194,8 +263,15 @@ def collect(cfg: CollectConfig) -> Path:
                 saved += 1
                 bar.update(1)
             bar.set_postfix(success=f"{np.mean([e['success'] for e in log]):.0%}", attempts=len(log))
-            if saved == cfg.num_episodes:
-                break
+            if saved == wanted:
+                return
+
+    try:
+        if cfg.expert_episodes:
+            consume(attempts_in_seed_order(cfg), cfg.expert_episodes)
+        if cfg.dagger_episodes and saved == cfg.expert_episodes:  # the policy's episodes on the seeds that follow
+            first = log[-1]["seed"] + 1 if log else cfg.seed
+            consume(attempts_in_seed_order(cfg, first_seed=first, driven=True), cfg.num_episodes)
         dataset.finalize()
     except BaseException:
         bar.close()
@@ -235,11 +311,13 @@ def main(argv: list[str] | None = None) -> None:
     cfg = parse_args(argv)
     root = collect(cfg)
     summary = json.loads((root / COLLECTION_FILE).read_text())
-    successes = sum(e["success"] for e in summary["episodes"])
+    own = [e for e in summary["episodes"] if not e.get("driven_by_policy")]
+    driven = [e for e in summary["episodes"] if e.get("driven_by_policy")]
     lengths = [e["length"] for e in summary["episodes"] if e["saved"]]
     print(
         f"Saved {len(lengths)} episodes ({sum(lengths)} frames, mean length {np.mean(lengths):.1f}) to {root}; "
-        f"expert success {successes}/{summary['attempts']} attempts."
+        f"expert success {sum(e['success'] for e in own)}/{len(own)} attempts"
+        + (f"; the DAgger policy's {sum(e['success'] for e in driven)}/{len(driven)}." if driven else ".")
     )
 
 

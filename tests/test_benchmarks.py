@@ -621,6 +621,27 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_demos600"])
     assert len(collected) == 3  # reused: the recorded 600 episodes match the count it asks for
 
+    # DAgger's collection is driven by `tdp`'s checkpoint: none yet is an error that says what to run first
+    with pytest.raises(FileNotFoundError, match="run `python examples/benchmark_tactile.py --policies=tdp`"):
+        benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger"])
+    checkpoint = tmp_path / "train" / "tdp" / "checkpoints" / "last" / "pretrained_model"
+    checkpoint.mkdir(parents=True)
+    (checkpoint / "config.json").write_text("{}")
+    (checkpoint / "model.safetensors").write_bytes(b"weights")
+    identity = {"registry_name": "tdp_action_deadband_processor", "config": {"dims": [], "threshold": 0.0}}
+    (checkpoint / "policy_postprocessor.json").write_text(json.dumps({"steps": [identity]}))
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_seed1002"])
+    assert collected[-1][0] == "data_dagger" and datasets["dagger"] == tmp_path / "data_dagger"
+    driver = tmp_path / "train" / "tdp_dagger_driver"
+    flags = collected[-1][1]
+    assert f"--dagger_policy_path={driver}" in flags and "--num_episodes=600" in flags
+    assert "--dagger_episodes=300" in flags
+    assert any(f.startswith("--dagger_policy_overrides=") and "warm_start" in f for f in flags)
+    (step,) = json.loads((driver / "policy_postprocessor.json").read_text())["steps"]
+    assert step["config"] == {"dims": [3], "threshold": 0.02}  # the deadband `tdp` is evaluated with
+    benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger"])
+    assert len(collected) == 4  # reused: the same driver weights
+
 
 def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):
     from lerobot_tdp.benchmark_runner import merge_with_previous

@@ -141,6 +141,9 @@ def test_too_many_failures_leave_nothing_behind(tmp_path):
         ),
         (["--task=tactile_grasp", "--root=/tmp/x", '--expert_options={"slip_gain": 0}'], "slip_gain must be > 0"),
         (["--root=/tmp/x", "--record_after_success=-1"], "--record_after_success must be >= 0 ticks, got -1"),
+        (["--task=pusht", "--root=/tmp/x", "--dagger_policy_path=/tmp"], "the pusht expert cannot label"),
+        (["--task=tactile_grasp", "--root=/tmp/x", "--dagger_policy_path=/nonexistent"], "is not a checkpoint"),
+        (["--task=tactile_grasp", "--root=/tmp/x", "--dagger_episodes=3"], "need --dagger_policy_path"),
     ],
 )
 def test_bad_arguments_are_clear(args, message):

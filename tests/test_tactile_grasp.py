@@ -197,6 +197,63 @@ def test_a_steady_close_changes_the_squeeze_rate_only_where_the_hand_arrives_and
         TactileGraspExpert(open_force=0.0)
 
 
+def test_a_following_expert_labels_from_the_command_another_controller_reached():
+    """DAgger labels: with ``follow_command`` the expert's next action starts from the env's command, not from
+    its own last target. Mid-lift, a squeeze doubled behind its back is held (a rate >= 0, the slip rule's)
+    instead of eased back to the expert's own force; a hand held high gets "one descend step below here"."""
+    from lerobot_tdp.envs.tactile_grasp import squeeze_exp, squeeze_log
+    from lerobot_tdp.experts.tactile_grasp_expert import DESCEND_STEP
+
+    env, expert = TactileGraspEnv(), TactileGraspExpert()
+    env.reset(seed=0)
+    expert.reset(0)
+    for _ in range(300):
+        env.step(expert.act(env))
+        if expert.phase == "lift" and env.lift > 0.005:
+            break
+    assert expert.phase == "lift"
+    squeeze = float(env.command[3])
+    env.data.ctrl[3] = squeeze_exp(squeeze_log(squeeze) + np.log(2.0))  # another controller squeezed harder
+    own_rate = float(expert.act(env)[3])
+    expert.force = squeeze  # undo that tick's update of the expert's own force
+    expert.follow_command = True
+    followed_rate = float(expert.act(env)[3])
+    assert own_rate < -0.2, own_rate  # back down towards its own force
+    assert 0.0 <= followed_rate <= np.log1p(0.15) + 1e-6, followed_rate  # its slip rule, from the command
+
+    env.reset(seed=1)
+    expert = TactileGraspExpert()
+    expert.reset(1)
+    expert.follow_command = True
+    targets = []
+    for _ in range(5):  # the hand never moves: every label is one step below the command, which stays put
+        targets.append(float(expert.act(env)[2]))
+        env.step(np.array([*env.command[:3], 0.0], dtype=np.float32))
+    np.testing.assert_allclose(targets, float(env.command[2]) - DESCEND_STEP, atol=1e-6)
+
+
+def test_a_policy_driven_episode_executes_the_policy_and_records_the_expert():
+    """``run_expert_episode(driver=...)``: the driver's action is executed (the hand stays where it holds it),
+    the expert's is recorded (it keeps asking to descend), and the record says who drove."""
+    task = TactileGraspTask()
+    held = {}
+
+    class HoldStill:
+        def reset(self, seed):
+            held["seed"] = seed
+
+        def __call__(self, frame):
+            state = frame["observation.state"]
+            return np.array([*state[:3], 0.0], dtype=np.float32)  # hand target = where the hand is; squeeze held
+
+    record = task.run_expert_episode("state", seed=3, max_steps=25, driver=HoldStill())
+    assert record.driven_by_policy and not record.success and record.length == 25 and held["seed"] == 3
+    states = np.stack([f["observation.state"] for f in record.frames])
+    labels = np.stack([f["action"] for f in record.frames])
+    assert np.ptp(states[:, 2]) < 0.002  # executed: the hand stayed at its start height
+    assert np.all(labels[:, 2] < states[:, 2] - 0.002)  # recorded: the expert's "go down from here"
+
+
 def test_the_expert_finds_the_squeeze_before_its_pads_slide_off_a_resting_box():
     """The first expert version (slip gain 0.05) squeezed up so slowly that its pads slid up heavy boxes and it went
     back down to re-grasp them; at the default gain it lifts the same boxes without a re-grasp, sooner."""
@@ -341,6 +398,30 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     )
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
     assert info["n_episodes"] == 2 and len(info["video_paths"]) >= 1
+
+    # DAgger: the checkpoint drives the second episode (saved whatever its outcome), the expert labels it
+    from lerobot_tdp.dagger import weights_sha256
+
+    dagger_root = tmp_path / "dagger"
+    run_cli(
+        "lerobot-tdp-collect",
+        "--task=tactile_grasp",
+        "--num_episodes=2",
+        "--dagger_episodes=1",
+        f"--dagger_policy_path={checkpoint}",
+        '--dagger_policy_overrides=["--policy.boundary_init=warm_start"]',
+        "--max_episode_steps=200",
+        "--num_workers=1",
+        f"--root={dagger_root}",
+    )
+    log = json.loads((dagger_root / "meta" / "collection.json").read_text())
+    assert log["dagger"]["weights_sha256"] == weights_sha256(checkpoint)
+    assert log["dagger"]["overrides"] == ["--policy.boundary_init=warm_start"]
+    assert [(e["seed"], e["saved"], e.get("driven_by_policy", False)) for e in log["episodes"]] == [
+        (0, True, False),
+        (1, True, True),
+    ]
+    assert log["episodes"][0]["success"]  # the expert's own episode; the tiny policy's is kept either way
 
 
 def collect_one_state_episode(root):

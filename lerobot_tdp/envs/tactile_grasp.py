@@ -468,6 +468,7 @@ class TactileGraspTask(Task):
     # A parameter added later must default to the behaviour before it: collections that do not record it are
     # read as made with its default.
     expert_defaults = {"slip_gain": SLIP_GAIN, "ease_rate": 0.0, "close_rate": 0.0, "open_force": OPEN_FORCE}
+    supports_dagger = True
 
     def __init__(self, image_size: int = 96, taxels: tuple[int, int] = (16, 24), action_mode: str = "rate"):
         self.image_size, self.taxels, self.action_mode = image_size, taxels, action_mode
@@ -518,13 +519,19 @@ class TactileGraspTask(Task):
         perturbation=None,
         expert_options: dict[str, float] | None = None,
         ticks_after_success: int = 0,
+        driver=None,
     ):
-        """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps."""
+        """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps; with a
+        ``driver`` (DAgger) the policy's actions are executed and the expert labels each tick from the command the
+        policy reached (``TactileGraspExpert.follow_command``)."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
 
         env = self.make_env(obs_type)
         expert = TactileGraspExpert(**self.expert_parameters(expert_options))
         expert.reset(seed)
+        if driver is not None:
+            expert.follow_command = True
+            driver.reset(seed)
         perturb = (
             PerturbationBursts(
                 perturbation, perturb_grasp if self.action_mode == "target" else perturb_grasp_rate, seed
@@ -533,7 +540,7 @@ class TactileGraspTask(Task):
             else None
         )
         return record_expert_episode(
-            env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb, ticks_after_success
+            env, lambda: expert.act(env), observation_to_frame, seed, max_steps, perturb, ticks_after_success, driver
         )
 
 

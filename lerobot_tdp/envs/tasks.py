@@ -16,6 +16,7 @@ class EpisodeRecord:
     length: int
     frames: list[dict[str, np.ndarray]] = field(default_factory=list, repr=False)
     perturbed_ticks: int = 0
+    driven_by_policy: bool = False  # DAgger: a policy's actions were executed, the expert's recorded
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,8 @@ class Task:
     obs_types: tuple[str, ...]
     # The expert's tunable parameters and their defaults (``lerobot-tdp-collect --expert_options``).
     expert_defaults: dict[str, float] = {}
+    # Whether its expert can label states a policy drove to (``lerobot-tdp-collect --dagger_policy_path``).
+    supports_dagger: bool = False
 
     def expert_parameters(self, options: dict[str, float] | None = None) -> dict[str, float]:
         """The expert's parameters: the defaults with ``options`` applied; an unknown name is an error."""
@@ -111,7 +114,10 @@ class Task:
         perturbation: Perturbation | None = None,
         expert_options: dict[str, float] | None = None,
         ticks_after_success: int = 0,
+        driver=None,
     ) -> EpisodeRecord:
+        """``driver`` (DAgger, tasks with ``supports_dagger``): a ``PolicyDriver`` whose actions are executed
+        while the expert, following the command the policy reached, labels every tick."""
         raise NotImplementedError
 
 
@@ -123,29 +129,41 @@ def record_expert_episode(
     max_steps: int,
     perturb: PerturbationBursts | None = None,
     ticks_after_success: int = 0,
+    drive=None,
 ) -> EpisodeRecord:
     """Run ``act()`` (the expert's next action) on ``env`` from ``reset(seed=seed)`` until termination or
     ``max_steps``, recording ``to_frame(obs)`` plus the expert's action of every tick; ``perturb`` (optional)
-    turns that action into the one executed. With ``ticks_after_success`` > 0 a successful episode goes on being
-    recorded for up to that many ticks past its first success (``max_steps`` included), for as long as the env
-    still reports success; the tick that loses it is not kept. Closes ``env``."""
+    turns that action into the one executed, or ``drive`` (optional, DAgger: ``drive(frame) → action``, a
+    policy) executes its own action for the frame instead while the expert's stays the label. With
+    ``ticks_after_success`` > 0 a successful episode goes on being recorded for up to that many ticks past its
+    first success (``max_steps`` included), for as long as the env still reports success; the tick that loses it
+    is not kept. Closes ``env``."""
+    if perturb is not None and drive is not None:
+        raise ValueError("an episode is either perturbed or driven by a policy, not both.")
+
+    def executed(frame: dict, action: np.ndarray) -> np.ndarray:
+        if drive is not None:
+            return drive(frame)
+        return perturb(action) if perturb is not None else action
+
     obs, _ = env.reset(seed=seed)
     frames, success = [], False
     for _ in range(max_steps):
         action = act()
-        frames.append({**to_frame(obs), "action": action})
-        obs, _, terminated, truncated, info = env.step(perturb(action) if perturb is not None else action)
+        frame = to_frame(obs)
+        frames.append({**frame, "action": action})
+        obs, _, terminated, truncated, info = env.step(executed(frame, action))
         success = bool(info["is_success"])
         if terminated or truncated:
             break
     if success:
         for _ in range(min(ticks_after_success, max_steps - len(frames))):
             action = act()
-            frame = {**to_frame(obs), "action": action}
-            obs, _, _, truncated, info = env.step(perturb(action) if perturb is not None else action)
+            frame = to_frame(obs)
+            obs, _, _, truncated, info = env.step(executed(frame, action))
             if not info["is_success"]:
                 break
-            frames.append(frame)
+            frames.append({**frame, "action": action})
             if truncated:
                 break
     env.close()
@@ -155,6 +173,7 @@ def record_expert_episode(
         length=len(frames),
         frames=frames,
         perturbed_ticks=perturb.perturbed_ticks if perturb is not None else 0,
+        driven_by_policy=drive is not None,
     )
 
 

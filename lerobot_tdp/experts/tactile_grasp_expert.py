@@ -51,7 +51,14 @@ REGRASP_RISE = 0.008  # m the pads may slide up a resting box before the hand re
 
 
 class _GraspMotion:
-    """Approach → close → lift, shared by the expert and the blind baseline; subclasses choose the force."""
+    """Approach → close → lift, shared by the expert and the blind baseline; subclasses choose the force.
+
+    ``follow_command`` (DAgger, set by ``lerobot-tdp-collect --dagger_policy_path``): another controller's
+    actions are executed, so each tick starts from the command it reached (hand height and, where the squeeze
+    is being changed step by step, the squeeze) instead of this controller's own last target: the recorded
+    action is what the expert would do from the state the policy drove to."""
+
+    follow_command = False
 
     def __init__(self, noise_std: float = 0.0, open_force: float = OPEN_FORCE):
         if not open_force < 0:
@@ -71,6 +78,9 @@ class _GraspMotion:
         action mode, the rates towards it in "rate" mode."""
         x, y = env.hidden.xy
         hand_z = float(env.data.qpos[env._hand_qpos[2]])
+        if self.follow_command:
+            self.z_target = float(env.command[2])
+            self.follow(env)
         if self.z_target is None:
             self.z_target = hand_z
         grip = self.open_force
@@ -95,6 +105,9 @@ class _GraspMotion:
                 self.phase = "regrasp"
         xyz = np.array([x, y, self.z_target]) + self.rng.normal(0.0, self.noise_std, 3) * [1, 1, 0.5]
         return env.action_for([*xyz, grip])  # the target itself, or the rates that move the command there
+
+    def follow(self, env) -> None:
+        """Take over the squeeze the other controller commanded (``follow_command``); a fixed force has none."""
 
     def closing_force(self) -> float:
         raise NotImplementedError
@@ -139,6 +152,11 @@ class TactileGraspExpert(_GraspMotion):
         super().reset(seed)
         self.force = TOUCH_FORCE if self.close_rate == 0 else self.open_force
 
+    def follow(self, env) -> None:
+        # The default close moves the command to the touch force, a target that needs no take-over.
+        if self.phase in ("lift", "regrasp") or (self.phase == "close" and self.close_rate > 0):
+            self.force = float(env.command[3])
+
     def closing_force(self) -> float:
         if self.close_rate > 0 and self.phase == "close":
             from ..envs.tactile_grasp import squeeze_exp, squeeze_log
@@ -147,6 +165,8 @@ class TactileGraspExpert(_GraspMotion):
         return self.force
 
     def lifting_force(self, env) -> tuple[float, float]:
+        if self.follow_command:  # also on the tick the close hands over to the lift
+            self.force = float(env.command[3])
         slip = env.slip_speed()
         if slip < SLIP_DEADBAND and env.lift >= ON_TABLE:
             self.force = max(TOUCH_FORCE, self.force * (1.0 - self.ease_rate))
