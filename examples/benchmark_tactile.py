@@ -240,6 +240,10 @@ RUNS = {
         name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="dagger", seed=seed)
         for seed, name in DAGGER_REPLICAS.items()
     },
+    # the DAgger data's labels depend on the squeeze the policy commanded (the expert's rate from there), so this
+    # twin sees it (the hand's motion stays hidden); its control sees it on the demonstrations alone
+    "tdp_dagger_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION], dataset="dagger"),
+    "tdp_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -304,6 +308,10 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SLIP_LOG_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in STEADY_CLOSE_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
+    **{
+        name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
+        for name in ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen")
+    },
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -411,6 +419,9 @@ COMPARISONS = [
     # DAgger against the checkpoint that drove its episodes (paired seeds, one training each)
     ("tdp_dagger", "tdp", "clean"),
     ("tdp_dagger", "tdp", "disturbed"),
+    ("tdp_dagger_squeeze_seen", "tdp_dagger", "clean"),
+    ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen", "clean"),
+    ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen", "disturbed"),
 ]
 
 
