@@ -44,7 +44,9 @@ variants run the warm start in another number of steps (README step 22: neither 
 24: not better); ``tdp_steady_close`` and its seed replicas on the same seeds demonstrated by an expert whose close
 a policy can observe (a constant squeeze rate until the pads touch; README step 25); ``tdp_dagger`` and its seed
 replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
-while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26).
+while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
+far worse); ``tdp_dagger_squeeze_seen`` trains on that data seeing the squeeze it commanded (the labels depend on it),
+``tdp_squeeze_seen`` the same on the demonstrations alone.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
