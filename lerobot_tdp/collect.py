@@ -147,9 +147,10 @@ class CollectConfig:
         """What meta/collection.json records of the DAgger episodes (None without)."""
         if self.dagger_policy_path is None:
             return None
-        from .dagger import weights_sha256
+        from .dagger import LABELS_VERSION, weights_sha256
 
         return {
+            "labels_version": LABELS_VERSION,
             "policy_path": str(self.dagger_policy_path),
             "weights_sha256": weights_sha256(self.dagger_policy_path),
             "episodes": self.dagger_episodes,

@@ -18,6 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+# Which labelling rules a DAgger collection used, recorded in meta/collection.json: 1, the expert follows the
+# command the policy reached; 2, and leaves a re-grasp once the box is off the table (README, tactile step 26).
+LABELS_VERSION = 2
+
 
 def weights_sha256(policy_path: Path) -> str:
     """SHA-256 of the checkpoint's ``model.safetensors``: which weights drove a collection."""

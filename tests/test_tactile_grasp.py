@@ -232,6 +232,28 @@ def test_a_following_expert_labels_from_the_command_another_controller_reached()
     np.testing.assert_allclose(targets, float(env.command[2]) - DESCEND_STEP, atol=1e-6)
 
 
+def test_a_following_expert_leaves_a_regrasp_once_the_box_is_off_the_table():
+    """The expert's own re-grasp ends at the grasp height; a policy lifting on never takes the hand there, so a
+    following expert leaves the re-grasp once the box is lifted (and labels the lift again), its own stays."""
+    from lerobot_tdp.experts.tactile_grasp_expert import GRASP_Z, ON_TABLE
+
+    env = TactileGraspEnv()
+    env.reset(seed=0)
+    expert = TactileGraspExpert()
+    expert.reset(0)
+    for _ in range(300):
+        env.step(expert.act(env))
+        if expert.phase == "lift" and env.lift > 0.01:
+            break
+    assert env.lift >= ON_TABLE
+    labels = {}
+    for follow in (False, True):
+        expert.phase, expert.follow_command = "regrasp", follow
+        labels[follow] = (float(expert.act(env)[2]), expert.phase)
+    assert labels[False][1] == "regrasp" and labels[False][0] < float(env.command[2])  # back down, as its own
+    assert labels[True][1] == "lift" and labels[True][0] >= float(env.command[2]) > GRASP_Z + 0.005
+
+
 def test_a_policy_driven_episode_executes_the_policy_and_records_the_expert():
     """``run_expert_episode(driver=...)``: the driver's action is executed (the hand stays where it holds it),
     the expert's is recorded (it keeps asking to descend), and the record says who drove."""
@@ -400,7 +422,7 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     assert info["n_episodes"] == 2 and len(info["video_paths"]) >= 1
 
     # DAgger: the checkpoint drives the second episode (saved whatever its outcome), the expert labels it
-    from lerobot_tdp.dagger import weights_sha256
+    from lerobot_tdp.dagger import LABELS_VERSION, weights_sha256
 
     dagger_root = tmp_path / "dagger"
     run_cli(
@@ -416,6 +438,7 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     )
     log = json.loads((dagger_root / "meta" / "collection.json").read_text())
     assert log["dagger"]["weights_sha256"] == weights_sha256(checkpoint)
+    assert log["dagger"]["labels_version"] == LABELS_VERSION
     assert log["dagger"]["overrides"] == ["--policy.boundary_init=warm_start"]
     assert [(e["seed"], e["saved"], e.get("driven_by_policy", False)) for e in log["episodes"]] == [
         (0, True, False),

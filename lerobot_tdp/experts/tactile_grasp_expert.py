@@ -56,7 +56,10 @@ class _GraspMotion:
     ``follow_command`` (DAgger, set by ``lerobot-tdp-collect --dagger_policy_path``): another controller's
     actions are executed, so each tick starts from the command it reached (hand height and, where the squeeze
     is being changed step by step, the squeeze) instead of this controller's own last target: the recorded
-    action is what the expert would do from the state the policy drove to."""
+    action is what the expert would do from the state the policy drove to. Its phase follows the state too: a
+    re-grasp (pads slid up a resting box) ends once the box is off the table, where the expert's own re-grasp
+    ends at the grasp height, which a policy lifting on may never reach (README, tactile step 26: the first
+    DAgger collection stayed in the re-grasp, labelling "go down, ignore slip", on 16 % of the driven ticks)."""
 
     follow_command = False
 
@@ -81,6 +84,8 @@ class _GraspMotion:
         if self.follow_command:
             self.z_target = float(env.command[2])
             self.follow(env)
+            if self.phase == "regrasp" and env.lift >= ON_TABLE:
+                self.phase = "lift"
         if self.z_target is None:
             self.z_target = hand_z
         grip = self.open_force
