@@ -46,7 +46,7 @@ a policy can observe (a constant squeeze rate until the pads touch; README step 
 replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
 while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
 far worse); ``tdp_dagger_squeeze_seen`` trains on that data seeing the squeeze it commanded (the labels depend on it),
-``tdp_squeeze_seen`` the same on the demonstrations alone.
+``tdp_squeeze_seen`` and its seed replicas the same on the demonstrations alone.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -199,6 +199,8 @@ STEADY_CLOSE_REPLICAS = {seed: f"tdp_steady_close_seed{seed}" for seed in TRAIN_
 STEADY_CLOSE_TRAININGS = ["tdp_steady_close", *STEADY_CLOSE_REPLICAS.values()]
 DAGGER_REPLICAS = {seed: f"tdp_dagger_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
+SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
+SQUEEZE_SEEN_TRAININGS = ["tdp_squeeze_seen", *SQUEEZE_SEEN_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
     "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
@@ -246,6 +248,7 @@ RUNS = {
     # twin sees it (the hand's motion stays hidden); its control sees it on the demonstrations alone
     "tdp_dagger_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION], dataset="dagger"),
     "tdp_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
+    **{name: Run("tdp", [*TDP_BEST, *NO_HAND_MOTION], seed=seed) for seed, name in SQUEEZE_SEEN_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -312,7 +315,7 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{
         name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen")
+        for name in ("tdp_dagger_squeeze_seen", *SQUEEZE_SEEN_TRAININGS)
     },
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
@@ -495,6 +498,7 @@ SPEC = BenchmarkSpec(
         "tdp_slip_log": SLIP_LOG_TRAININGS,
         "tdp_steady_close": STEADY_CLOSE_TRAININGS,
         "tdp_dagger": DAGGER_TRAININGS,
+        "tdp_squeeze_seen": SQUEEZE_SEEN_TRAININGS,
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
@@ -506,6 +510,7 @@ SPEC = BenchmarkSpec(
         ("tdp_steady_close", "tdp"),
         ("tdp_dagger", "tdp"),
         ("tdp_dagger", "tdp_demos600"),
+        ("tdp_squeeze_seen", "tdp"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
