@@ -306,8 +306,9 @@ def evaluate(
     seed: int,
     out: Path,
 ) -> dict:
-    """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` holds the same command
-    (a variant whose options changed is evaluated again)."""
+    """Scores of one (variant, condition, checkpoint), reused when ``out/scores.json`` holds the same command on
+    the same weights (a variant whose options changed, or a run trained again in the same place, is evaluated
+    again)."""
     v = spec.variants[variant]
     policy_dir = checkpoint
     if v.postprocessor_overrides:
@@ -328,16 +329,19 @@ def evaluate(
         f"--output_dir={out}",
     ]
     cached = out / "scores.json"
+    weights = weights_digest(checkpoint)
     if cached.exists():
         scores = json.loads(cached.read_text())
         same_command = _relocatable(scores.get("command", [])) == _relocatable(cmd[1:])
-        if same_command and scores.get("postprocessor_overrides", {}) == v.postprocessor_overrides:
+        same_options = scores.get("postprocessor_overrides", {}) == v.postprocessor_overrides
+        if same_command and same_options and _same_weights(scores, weights, checkpoint, cached):
             return scores
     shutil.rmtree(out, ignore_errors=True)
     if v.postprocessor_overrides:
         checkpoint_with_postprocessor(checkpoint, v.postprocessor_overrides, policy_dir)
     scores = eval_scores(cmd, out, episodes, env=child_env())
     scores["command"] = cmd[1:]
+    scores["weights_sha256"] = weights
     if v.postprocessor_overrides:
         scores["postprocessor_overrides"] = v.postprocessor_overrides
     if spec.episode_metrics is not None:
@@ -349,6 +353,15 @@ def evaluate(
     shutil.rmtree(out / "recordings", ignore_errors=True)  # lengths and metrics are read; videos are not kept
     cached.write_text(json.dumps(scores))
     return scores
+
+
+def _same_weights(scores: dict, weights: str | None, checkpoint: Path, cached: Path) -> bool:
+    """Whether cached ``scores`` were evaluated on the checkpoint's present weights: by their digest, or for
+    evaluations cached before digests were recorded, by the weights not being newer than the scores."""
+    if "weights_sha256" in scores:
+        return scores["weights_sha256"] == weights
+    model = checkpoint / "model.safetensors"
+    return not model.exists() or model.stat().st_mtime <= cached.stat().st_mtime
 
 
 def _relocatable(eval_args: list[str]) -> list[str]:

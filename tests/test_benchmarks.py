@@ -542,6 +542,40 @@ def test_cached_evaluation_is_reused_after_the_work_dir_moved_but_not_for_anothe
     assert len(calls) == 2 and any(a.endswith("000002/pretrained_model") for a in calls[-1])
 
 
+def test_cached_evaluation_is_not_reused_for_a_run_trained_again_in_the_same_place(tmp_path, monkeypatch):
+    import os
+
+    from lerobot_tdp import benchmark_runner
+
+    calls = _record_evaluations(monkeypatch)
+    spec = _load_example("benchmark_pusht").make_spec("state")
+    tier = spec.tiers["smoke"]
+    ckpt, out = tmp_path / "pretrained_model", tmp_path / "eval"
+    ckpt.mkdir()
+    (ckpt / "model.safetensors").write_bytes(b"first training")
+
+    def evaluate():
+        return benchmark_runner.evaluate(spec, "tdp", "clean", [], ckpt, tier, 2, 50000, out)
+
+    assert evaluate()["weights_sha256"] == benchmark_runner.weights_digest(ckpt)
+    evaluate()
+    assert len(calls) == 1  # the same weights: reused
+    (ckpt / "model.safetensors").write_bytes(b"second training")
+    evaluate()
+    assert len(calls) == 2  # other weights at the same path: evaluated again
+    # an evaluation cached before digests were recorded: reused unless the weights are newer than it
+    scores = json.loads((out / "scores.json").read_text())
+    del scores["weights_sha256"]
+    (out / "scores.json").write_text(json.dumps(scores))
+    os.utime(ckpt / "model.safetensors", (0, 0))
+    evaluate()
+    assert len(calls) == 2
+    os.utime(out / "scores.json", (0, 0))
+    os.utime(ckpt / "model.safetensors")  # trained again after that evaluation
+    evaluate()
+    assert len(calls) == 3
+
+
 def _write_collection_record(collect_flags, root, **changes):
     """The meta/collection.json lerobot-tdp-collect would write for ``collect_flags`` (no frames), with ``changes``."""
     from lerobot_tdp.collect import parse_args
