@@ -295,32 +295,18 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
     """One closed-loop tactile grasp episode of a checkpoint: per tick the commanded squeeze, the slip speed the
     pads read, whether both pads touch the box, the force that holds it and the crush force (hidden from the
     policy), boundary ticks."""
-    import torch
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+    from lerobot_tdp.dagger import PolicyDriver
+    from lerobot_tdp.envs.tactile_grasp import GRAVITY, TactileGraspEnv, observation_to_frame
 
-    from lerobot_tdp.envs.tactile_grasp import GRAVITY, TactileGraspEnv
-
-    config = PreTrainedConfig.from_pretrained(checkpoint, cli_overrides=overrides or [])
-    config.device = "cpu"
-    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config).eval()
-    pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    driver = PolicyDriver(checkpoint, tuple(overrides or ()))
     env = TactileGraspEnv(disturbance=disturbance, render_mode=None)
     obs, _ = env.reset(seed=seed)
     h = env.hidden
-    torch.manual_seed(0)
-    policy.reset()
+    driver.reset(0)  # torch's seed 0 whatever the episode, as the figures in the README were made
     trace = {"squeeze": [], "slip": [], "touch": [], "hold": [], "lift_mm": []}
     info = {}
     for _ in range(300):
-        keys = {
-            "observation.state": "agent_pos",
-            "observation.environment_state": "environment_state",
-            "observation.tactile": "tactile",
-        }
-        batch = pre({k: torch.from_numpy(obs[o])[None] for k, o in keys.items() if o in obs})
-        with torch.inference_mode():
-            action = post(policy.select_action(batch)).numpy()[0]
+        action = driver(observation_to_frame(obs))
         obs, _, terminated, _, info = env.step(action)
         load = 1.0 + (h.pull_fraction if info["disturbed"] else 0.0)
         trace["squeeze"].append(float(env.command[3]))  # the squeeze commanded (in rate mode: after the rate)
@@ -330,7 +316,8 @@ def grasp_episode(checkpoint: Path, seed: int, disturbance: bool, overrides: lis
         trace["lift_mm"].append(1e3 * info["lift"])
         if terminated:
             break
-    return {**{k: np.array(v) for k, v in trace.items()}, "crush": h.crush_force, "chunk": config.n_action_steps,
+    chunk = driver.policy.config.n_action_steps
+    return {**{k: np.array(v) for k, v in trace.items()}, "crush": h.crush_force, "chunk": chunk,
             "success": bool(info["is_success"]), "crushed": bool(info["crushed"])}  # fmt: skip
 
 

@@ -446,6 +446,15 @@ def test_tdp_trains_on_tactile_data_and_evaluates_on_the_env_type(tmp_path):
     ]
     assert log["episodes"][0]["success"]  # the expert's own episode; the tiny policy's is kept either way
 
+    # the episode figure's trace (examples/plot_results.py grasp) drives the same checkpoint closed loop
+    from tests.test_benchmarks import _load_example
+
+    episode = _load_example("plot_results").grasp_episode(checkpoint, 50000, True, ["--boundary_init=warm_start"])
+    ticks = len(episode["squeeze"])
+    assert 0 < ticks <= 300 and all(len(episode[k]) == ticks for k in ("slip", "touch", "hold", "lift_mm"))
+    assert np.isfinite(episode["squeeze"]).all() and episode["crush"] > episode["hold"][0] > 0
+    assert episode["chunk"] == config["n_action_steps"]
+
 
 def collect_one_state_episode(root):
     """One expert episode (seed 0, state observations) recorded by lerobot-tdp-collect's collect()."""
