@@ -10,8 +10,9 @@ Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp
 slip gain, without recovery perturbations), steps, batch, seed, LR schedule and widths:
 
 - ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
-  encoder, signed-log squeeze state, one observation step with the hand's velocity and the commanded squeeze
-  hidden by training noise, warm-started boundary init, the squeeze rate executed as 0 below 0.02 a tick);
+  encoder, signed-log squeeze state, one observation step with the hand's velocity hidden by training noise,
+  warm-started boundary init, the squeeze rate executed as 0 below 0.02 a tick); ``tdp_squeeze_hidden`` is the
+  default of steps 13-26, which hid the commanded squeeze too (README, tactile step 27);
   ``tdp_no_deadband`` is the same checkpoint without that deadband (README, tactile step 21), ``tdp_ddim2`` with the
   paper's init (DDIM-2 from noise at every chunk boundary); ``tdp_hand_motion`` is an earlier default (two
   observation steps, nothing hidden);
@@ -46,7 +47,7 @@ a policy can observe (a constant squeeze rate until the pads touch; README step 
 replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
 while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
 far worse); ``tdp_dagger_squeeze_seen`` trains on that data seeing the squeeze it commanded (the labels depend on it),
-``tdp_squeeze_seen`` and its seed replicas the same on the demonstrations alone.
+``tdp_squeeze_seen`` (now ``tdp``: README step 27) the same on the demonstrations alone.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -82,8 +83,10 @@ NO_HAND_MOTION = [
     '--policy.observation_noise_dims={"observation.state": [3, 4, 5]}',
 ]
 # ... and the squeeze the state reports hidden too: the expert's squeeze rate depends on slip alone, but in the
-# demonstrations a high squeeze (a heavy box that slipped long) goes with a rising one, and with the hand's motion
-# hidden the policy crushed heavy boxes by squeezing on while nothing slipped (README, tactile step 12).
+# first expert's demonstrations a high squeeze (a heavy box that slipped long) went with a rising one, and with the
+# hand's motion hidden the policy crushed heavy boxes by squeezing on while nothing slipped (README, tactile step
+# 12). The default until step 27 (`tdp_squeeze_hidden`); on today's expert's demonstrations seeing the squeeze is
+# better over three trainings (README, tactile step 27), so `tdp` sees it.
 NO_COPYCAT = [
     "--policy.n_obs_steps=1",
     "--policy.observation_noise_std=1.0",
@@ -159,8 +162,7 @@ def dagger_collection(work: Path) -> list[str]:
             "`python examples/benchmark_tactile.py --policies=tdp` (same --tier, --seeds and --work_dir) first."
         )
     driver = work / "train" / "tdp_dagger_driver"
-    if not (driver / "model.safetensors").exists():
-        checkpoint_with_postprocessor(checkpoint, HOLD, driver)
+    checkpoint_with_postprocessor(checkpoint, HOLD, driver)  # anew: `tdp` may have been trained again
     return [
         f"--num_episodes={2 * DAGGER_EPISODES}",
         f"--dagger_episodes={DAGGER_EPISODES}",
@@ -199,11 +201,13 @@ STEADY_CLOSE_REPLICAS = {seed: f"tdp_steady_close_seed{seed}" for seed in TRAIN_
 STEADY_CLOSE_TRAININGS = ["tdp_steady_close", *STEADY_CLOSE_REPLICAS.values()]
 DAGGER_REPLICAS = {seed: f"tdp_dagger_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
-SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
-SQUEEZE_SEEN_TRAININGS = ["tdp_squeeze_seen", *SQUEEZE_SEEN_REPLICAS.values()]
+SQUEEZE_HIDDEN_REPLICAS = {seed: f"tdp_squeeze_hidden_seed{seed}" for seed in TRAIN_SEEDS}
+SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
+TDP_RECIPE = [*TDP_BEST, *NO_HAND_MOTION]
+SQUEEZE_HIDDEN = [*TDP_BEST, *NO_COPYCAT]  # `tdp`'s recipe in steps 13-26, which every earlier lever changed
 RUNS = {
-    "tdp": Run("tdp", [*TDP_BEST, *NO_COPYCAT]),
-    "tdp_no_tactile": Run("tdp", [*TDP_BEST, *NO_COPYCAT, *BLIND]),
+    "tdp": Run("tdp", TDP_RECIPE),
+    "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
     # the previous default, which sees the hand's motion and the squeeze it commanded (README, tactile steps 9-13)
     "tdp_hand_motion": Run("tdp", TDP_BEST),
     "tdp_hand_motion_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
@@ -222,7 +226,10 @@ RUNS = {
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
     # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
-    **{name: Run("tdp", [*TDP_BEST, *NO_COPYCAT], seed=seed) for seed, name in SEED_REPLICAS.items()},
+    **{name: Run("tdp", TDP_RECIPE, seed=seed) for seed, name in SEED_REPLICAS.items()},
+    # the previous default, the commanded squeeze hidden as well (three trainings; README, tactile step 27)
+    "tdp_squeeze_hidden": Run("tdp", SQUEEZE_HIDDEN),
+    **{name: Run("tdp", SQUEEZE_HIDDEN, seed=seed) for seed, name in SQUEEZE_HIDDEN_REPLICAS.items()},
     # the squeeze rate resolved near 0 (signed log, above), three trainings to compare with `tdp`'s three
     "tdp_rate_log": Run("tdp", [*RATE_LOG, *NO_COPYCAT]),
     **{name: Run("tdp", [*RATE_LOG, *NO_COPYCAT], seed=seed) for seed, name in RATE_LOG_REPLICAS.items()},
@@ -245,10 +252,8 @@ RUNS = {
         for seed, name in DAGGER_REPLICAS.items()
     },
     # the DAgger data's labels depend on the squeeze the policy commanded (the expert's rate from there), so this
-    # twin sees it (the hand's motion stays hidden); its control sees it on the demonstrations alone
-    "tdp_dagger_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION], dataset="dagger"),
-    "tdp_squeeze_seen": Run("tdp", [*TDP_BEST, *NO_HAND_MOTION]),
-    **{name: Run("tdp", [*TDP_BEST, *NO_HAND_MOTION], seed=seed) for seed, name in SQUEEZE_SEEN_REPLICAS.items()},
+    # twin sees it, as `tdp` now does (the hand's motion stays hidden)
+    "tdp_dagger_squeeze_seen": Run("tdp", TDP_RECIPE, dataset="dagger"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -295,6 +300,7 @@ def deadband_runs(suffix: str) -> dict[str, str]:
 # every earlier lever (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
 NO_DEADBAND_RUNS = deadband_runs("no_deadband")
+SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = {name: f"{name}_no_deadband" for name in SQUEEZE_HIDDEN_TRAININGS}
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),
@@ -315,8 +321,9 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{
         name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in ("tdp_dagger_squeeze_seen", *SQUEEZE_SEEN_TRAININGS)
+        for name in ("tdp_dagger_squeeze_seen", *SQUEEZE_HIDDEN_TRAININGS)
     },
+    **{name: Variant(run, WARM_START) for run, name in SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.items()},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
@@ -422,11 +429,13 @@ COMPARISONS = [
     ("tdp_hand_motion", "tdp_hand_motion_no_tactile", "clean"),
     ("tdp_hand_motion", "tdp_hand_motion_ddim2", "clean"),
     # DAgger against the checkpoint that drove its episodes (paired seeds, one training each)
-    ("tdp_dagger", "tdp", "clean"),
-    ("tdp_dagger", "tdp", "disturbed"),
+    ("tdp_dagger", "tdp_squeeze_hidden", "clean"),
+    ("tdp_dagger", "tdp_squeeze_hidden", "disturbed"),
     ("tdp_dagger_squeeze_seen", "tdp_dagger", "clean"),
-    ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen", "clean"),
-    ("tdp_dagger_squeeze_seen", "tdp_squeeze_seen", "disturbed"),
+    ("tdp_dagger_squeeze_seen", "tdp", "clean"),
+    ("tdp_dagger_squeeze_seen", "tdp", "disturbed"),
+    ("tdp", "tdp_squeeze_hidden", "clean"),
+    ("tdp", "tdp_squeeze_hidden", "disturbed"),
 ]
 
 
@@ -498,19 +507,21 @@ SPEC = BenchmarkSpec(
         "tdp_slip_log": SLIP_LOG_TRAININGS,
         "tdp_steady_close": STEADY_CLOSE_TRAININGS,
         "tdp_dagger": DAGGER_TRAININGS,
-        "tdp_squeeze_seen": SQUEEZE_SEEN_TRAININGS,
+        "tdp_squeeze_hidden": SQUEEZE_HIDDEN_TRAININGS,
+        "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
     },
     replica_comparisons=[
-        ("tdp_rate_log", "tdp_no_deadband"),
-        ("tdp_demos600", "tdp"),
-        ("tdp_slip_log", "tdp"),
-        ("tdp_steady_close", "tdp"),
-        ("tdp_dagger", "tdp"),
+        # the recipes of steps 19-26 against the default of their time, the squeeze hidden
+        ("tdp_rate_log", "tdp_squeeze_hidden_no_deadband"),
+        ("tdp_demos600", "tdp_squeeze_hidden"),
+        ("tdp_slip_log", "tdp_squeeze_hidden"),
+        ("tdp_steady_close", "tdp_squeeze_hidden"),
+        ("tdp_dagger", "tdp_squeeze_hidden"),
         ("tdp_dagger", "tdp_demos600"),
-        ("tdp_squeeze_seen", "tdp"),
+        ("tdp", "tdp_squeeze_hidden"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
