@@ -204,6 +204,8 @@ DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
 SQUEEZE_HIDDEN_REPLICAS = {seed: f"tdp_squeeze_hidden_seed{seed}" for seed in TRAIN_SEEDS}
 SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
 TDP_RECIPE = [*TDP_BEST, *NO_HAND_MOTION]
+DAGGER_SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_dagger_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
 SQUEEZE_HIDDEN = [*TDP_BEST, *NO_COPYCAT]  # `tdp`'s recipe in steps 13-26, which every earlier lever changed
 RUNS = {
     "tdp": Run("tdp", TDP_RECIPE),
@@ -254,6 +256,9 @@ RUNS = {
     # the DAgger data's labels depend on the squeeze the policy commanded (the expert's rate from there), so this
     # twin sees it, as `tdp` now does (the hand's motion stays hidden)
     "tdp_dagger_squeeze_seen": Run("tdp", TDP_RECIPE, dataset="dagger"),
+    **{
+        name: Run("tdp", TDP_RECIPE, dataset="dagger", seed=seed) for seed, name in DAGGER_SQUEEZE_SEEN_REPLICAS.items()
+    },
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -321,7 +326,7 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{
         name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in ("tdp_dagger_squeeze_seen", *SQUEEZE_HIDDEN_TRAININGS)
+        for name in (*DAGGER_SQUEEZE_SEEN_TRAININGS, *SQUEEZE_HIDDEN_TRAININGS)
     },
     **{name: Variant(run, WARM_START) for run, name in SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.items()},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
@@ -508,6 +513,7 @@ SPEC = BenchmarkSpec(
         "tdp_steady_close": STEADY_CLOSE_TRAININGS,
         "tdp_dagger": DAGGER_TRAININGS,
         "tdp_squeeze_hidden": SQUEEZE_HIDDEN_TRAININGS,
+        "tdp_dagger_squeeze_seen": DAGGER_SQUEEZE_SEEN_TRAININGS,
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
@@ -522,6 +528,7 @@ SPEC = BenchmarkSpec(
         ("tdp_dagger", "tdp_squeeze_hidden"),
         ("tdp_dagger", "tdp_demos600"),
         ("tdp", "tdp_squeeze_hidden"),
+        ("tdp_dagger_squeeze_seen", "tdp"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
