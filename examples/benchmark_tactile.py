@@ -46,8 +46,9 @@ variants run the warm start in another number of steps (README step 22: neither 
 a policy can observe (a constant squeeze rate until the pads touch; README step 25); ``tdp_dagger`` and its seed
 replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
 while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
-far worse); ``tdp_dagger_squeeze_seen`` trains on that data seeing the squeeze it commanded (the labels depend on it),
-``tdp_squeeze_seen`` (now ``tdp``: README step 27) the same on the demonstrations alone.
+far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_seen`` and its seed replicas train
+``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
+labels version 2, driven by today's ``tdp``).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
