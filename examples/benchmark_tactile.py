@@ -93,6 +93,8 @@ NO_COPYCAT = [
     "--policy.observation_noise_std=1.0",
     '--policy.observation_noise_dims={"observation.state": [3, 4, 5, 7]}',
 ]
+TDP_RECIPE = [*TDP_BEST, *NO_HAND_MOTION]  # `tdp` since step 27
+SQUEEZE_HIDDEN = [*TDP_BEST, *NO_COPYCAT]  # `tdp`'s recipe in steps 13-26, which every earlier lever changed
 # No recovery perturbations: in the absolute-force action mode they biased the learned squeeze upward (more
 # crushes, README); the rate mode's demonstrations are used as the expert drives them.
 PERTURB: list[str] = []
@@ -204,10 +206,8 @@ DAGGER_REPLICAS = {seed: f"tdp_dagger_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
 SQUEEZE_HIDDEN_REPLICAS = {seed: f"tdp_squeeze_hidden_seed{seed}" for seed in TRAIN_SEEDS}
 SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
-TDP_RECIPE = [*TDP_BEST, *NO_HAND_MOTION]
 DAGGER_SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_dagger_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
-SQUEEZE_HIDDEN = [*TDP_BEST, *NO_COPYCAT]  # `tdp`'s recipe in steps 13-26, which every earlier lever changed
 RUNS = {
     "tdp": Run("tdp", TDP_RECIPE),
     "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
@@ -296,9 +296,9 @@ def deadband(threshold: float) -> dict[str, dict]:
     return {"tdp_action_deadband_processor": {"dims": [3], "threshold": threshold}}
 
 
-def deadband_runs(suffix: str) -> dict[str, str]:
-    """`tdp`'s three trainings → the names of their variants ``<training>_<suffix>``."""
-    return {name: f"{name}_{suffix}" for name in TDP_TRAININGS}
+def deadband_runs(suffix: str, trainings: list[str] = TDP_TRAININGS) -> dict[str, str]:
+    """A recipe's trainings (`tdp`'s three by default) → the names of their variants ``<training>_<suffix>``."""
+    return {name: f"{name}_{suffix}" for name in trainings}
 
 
 # The default since step 21 (chosen on validation seeds): `tdp`, its blind twin, its paper-init twin and its seed
@@ -306,7 +306,7 @@ def deadband_runs(suffix: str) -> dict[str, str]:
 # every earlier lever (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
 NO_DEADBAND_RUNS = deadband_runs("no_deadband")
-SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = {name: f"{name}_no_deadband" for name in SQUEEZE_HIDDEN_TRAININGS}
+SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = deadband_runs("no_deadband", SQUEEZE_HIDDEN_TRAININGS)
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),

@@ -20,7 +20,6 @@ workers trained 2.1× faster than LeRobot's default threading (measured on the t
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import platform
@@ -234,14 +233,9 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
 def weights_digest(checkpoint: Path) -> str | None:
     """SHA-256 of a checkpoint's ``model.safetensors`` (None where there is none): names a training exactly, so
     results from two files pair only when they were evaluated on the same weights."""
-    weights = checkpoint / "model.safetensors"
-    if not weights.exists():
-        return None
-    digest = hashlib.sha256()
-    with weights.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+    from .dagger import weights_sha256
+
+    return weights_sha256(checkpoint) if (checkpoint / "model.safetensors").is_file() else None
 
 
 def _budget_flags(args: list[str]) -> list[str]:
