@@ -48,7 +48,8 @@ replicas on DAgger data: the 300 demonstrations and 300 episodes on the next see
 while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
 far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_seen`` and its seed replicas train
 ``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
-labels version 2, driven by today's ``tdp``).
+labels version 2, driven by today's ``tdp``); ``tdp_dagger_pull`` and its seed replicas train it on the same
+collection with the policy's episodes run under the pull (README step 29).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -149,6 +150,14 @@ STEADY_CLOSE = ['--expert_options={"close_rate": 0.075, "open_force": -0.1}']
 # meets (a squeeze already above its own, a burst of slip near lift-off: README, tactile steps 16 and 23-25); these
 # episodes are the policy's own states, labelled. The control is `tdp_demos600`: 600 expert demonstrations.
 DAGGER_EPISODES = 300
+# `tdp_dagger_pull`: the same collection with the policy's episodes run under the pull. DAgger on clean episodes
+# lowered the disturbed crushes and raised the clean ones (README, tactile step 28); the crushes that remain are
+# under the pull, so this labels the states the policy reaches there. The expert's 300 demonstrations stay clean.
+DAGGER_UNDER_PULL = ["--dagger_disturbance=true"]
+
+
+def dagger_under_pull_collection(work: Path) -> list[str]:
+    return [*dagger_collection(work), *DAGGER_UNDER_PULL]
 
 
 def dagger_collection(work: Path) -> list[str]:
@@ -208,6 +217,8 @@ SQUEEZE_HIDDEN_REPLICAS = {seed: f"tdp_squeeze_hidden_seed{seed}" for seed in TR
 SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
 DAGGER_SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_dagger_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
+DAGGER_PULL_REPLICAS = {seed: f"tdp_dagger_pull_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_PULL_TRAININGS = ["tdp_dagger_pull", *DAGGER_PULL_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", TDP_RECIPE),
     "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
@@ -260,6 +271,9 @@ RUNS = {
     **{
         name: Run("tdp", TDP_RECIPE, dataset="dagger", seed=seed) for seed, name in DAGGER_SQUEEZE_SEEN_REPLICAS.items()
     },
+    # `tdp`'s recipe on the DAgger data whose driven episodes ran under the pull (three trainings)
+    "tdp_dagger_pull": Run("tdp", TDP_RECIPE, dataset="dagger_pull"),
+    **{name: Run("tdp", TDP_RECIPE, dataset="dagger_pull", seed=seed) for seed, name in DAGGER_PULL_REPLICAS.items()},
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -327,7 +341,7 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{
         name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in (*DAGGER_SQUEEZE_SEEN_TRAININGS, *SQUEEZE_HIDDEN_TRAININGS)
+        for name in (*DAGGER_SQUEEZE_SEEN_TRAININGS, *SQUEEZE_HIDDEN_TRAININGS, *DAGGER_PULL_TRAININGS)
     },
     **{name: Variant(run, WARM_START) for run, name in SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.items()},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
@@ -442,6 +456,10 @@ COMPARISONS = [
     ("tdp_dagger_squeeze_seen", "tdp", "disturbed"),
     ("tdp", "tdp_squeeze_hidden", "clean"),
     ("tdp", "tdp_squeeze_hidden", "disturbed"),
+    ("tdp_dagger_pull", "tdp", "clean"),
+    ("tdp_dagger_pull", "tdp", "disturbed"),
+    ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "clean"),
+    ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "disturbed"),
 ]
 
 
@@ -501,6 +519,7 @@ SPEC = BenchmarkSpec(
         "demos600": MORE_DEMOS,
         "steady_close": STEADY_CLOSE,
         "dagger": dagger_collection,
+        "dagger_pull": dagger_under_pull_collection,
     },
     train_common=matched_train_args,
     replicas={
@@ -515,6 +534,7 @@ SPEC = BenchmarkSpec(
         "tdp_dagger": DAGGER_TRAININGS,
         "tdp_squeeze_hidden": SQUEEZE_HIDDEN_TRAININGS,
         "tdp_dagger_squeeze_seen": DAGGER_SQUEEZE_SEEN_TRAININGS,
+        "tdp_dagger_pull": DAGGER_PULL_TRAININGS,
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
@@ -530,6 +550,8 @@ SPEC = BenchmarkSpec(
         ("tdp_dagger", "tdp_demos600"),
         ("tdp", "tdp_squeeze_hidden"),
         ("tdp_dagger_squeeze_seen", "tdp"),
+        ("tdp_dagger_pull", "tdp"),
+        ("tdp_dagger_pull", "tdp_dagger_squeeze_seen"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),

@@ -13,6 +13,8 @@ DAgger (``lerobot_tdp.dagger``): with ``--dagger_policy_path`` a trained policy 
 
     lerobot-tdp-collect --task=tactile_grasp --num_episodes=600 --dagger_episodes=300 \
         --dagger_policy_path=outputs/train/tdp/checkpoints/last/pretrained_model --root=data/tactile_dagger
+
+``--dagger_disturbance=true`` runs those episodes under the task's disturbance (the expert's own stay clean).
 """
 
 from __future__ import annotations
@@ -90,6 +92,9 @@ class CollectConfig:
     # Overrides of the checkpoint's config for those episodes, as lerobot-eval takes them, e.g.
     # '["--policy.boundary_init=warm_start"]'.
     dagger_policy_overrides: list[str] | None = None
+    # Run the policy's episodes with the task's disturbance on (tactile grasp: the pull once the box rises), so
+    # the labels cover the states the policy reaches under it; the expert's own episodes stay undisturbed.
+    dagger_disturbance: bool = False
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -118,8 +123,10 @@ class CollectConfig:
 
     def _check_dagger(self) -> None:
         if self.dagger_policy_path is None:
-            if self.dagger_episodes or self.dagger_policy_overrides:
-                raise ValueError("--dagger_episodes and --dagger_policy_overrides need --dagger_policy_path.")
+            if self.dagger_episodes or self.dagger_policy_overrides or self.dagger_disturbance:
+                raise ValueError(
+                    "--dagger_episodes, --dagger_policy_overrides and --dagger_disturbance need --dagger_policy_path."
+                )
             return
         if not get_task(self.task).supports_dagger:
             raise ValueError(f"--dagger_policy_path: the {self.task} expert cannot label states a policy drove to.")
@@ -155,6 +162,7 @@ class CollectConfig:
             "weights_sha256": weights_sha256(self.dagger_policy_path),
             "episodes": self.dagger_episodes,
             "overrides": list(self.dagger_policy_overrides or []),
+            "disturbance": self.dagger_disturbance,
         }
 
     @property
@@ -186,17 +194,22 @@ class CollectConfig:
 def _run_attempt(args: tuple) -> EpisodeRecord:
     task_name, obs_type, seed, max_steps, perturbation, expert, after_success, dagger = args
     driver = {}
-    if dagger is not None:  # (policy path, overrides)
+    if dagger is not None:  # (policy path, overrides, disturbance)
         from .dagger import policy_driver
 
-        driver = {"driver": policy_driver(*dagger)}
+        path, overrides, disturbance = dagger
+        driver = {"driver": policy_driver(path, overrides), **({"disturbance": True} if disturbance else {})}
     return get_task(task_name).run_expert_episode(
         obs_type, seed, max_steps, perturbation, expert, after_success, **driver
     )
 
 
 def _attempt_args(cfg: CollectConfig, seed: int, expert: dict, driven: bool) -> tuple:
-    dagger = (str(cfg.dagger_policy_path), tuple(cfg.dagger_policy_overrides or ())) if driven else None
+    dagger = (
+        (str(cfg.dagger_policy_path), tuple(cfg.dagger_policy_overrides or ()), cfg.dagger_disturbance)
+        if driven
+        else None
+    )
     perturbation = None if driven else cfg.perturbation
     return (cfg.task, cfg.obs_type, seed, cfg.max_episode_steps, perturbation, expert, cfg.record_after_success, dagger)
 
@@ -257,6 +270,8 @@ def collect(cfg: CollectConfig) -> Path:
             keep = record.success or cfg.keep_failed or record.driven_by_policy
             entry = {"seed": record.seed, "success": record.success, "saved": keep, "length": record.length}
             log.append({**entry, "perturbed_ticks": record.perturbed_ticks, **_driven(record)})
+            if record.disturbed_ticks:
+                log[-1]["disturbed_ticks"] = record.disturbed_ticks
             if keep:
                 for frame in record.frames:
                     dataset.add_frame({**frame, "task": task.description})
@@ -315,10 +330,12 @@ def main(argv: list[str] | None = None) -> None:
     own = [e for e in summary["episodes"] if not e.get("driven_by_policy")]
     driven = [e for e in summary["episodes"] if e.get("driven_by_policy")]
     lengths = [e["length"] for e in summary["episodes"] if e["saved"]]
+    pulled = sum(1 for e in driven if e.get("disturbed_ticks"))
     print(
         f"Saved {len(lengths)} episodes ({sum(lengths)} frames, mean length {np.mean(lengths):.1f}) to {root}; "
         f"expert success {sum(e['success'] for e in own)}/{len(own)} attempts"
-        + (f"; the DAgger policy's {sum(e['success'] for e in driven)}/{len(driven)}." if driven else ".")
+        + (f"; the DAgger policy's {sum(e['success'] for e in driven)}/{len(driven)}" if driven else "")
+        + (f", {pulled} of them disturbed." if summary["dagger"] and summary["dagger"]["disturbance"] else ".")
     )
 
 

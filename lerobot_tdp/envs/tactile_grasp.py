@@ -520,13 +520,14 @@ class TactileGraspTask(Task):
         expert_options: dict[str, float] | None = None,
         ticks_after_success: int = 0,
         driver=None,
+        disturbance: bool = False,
     ):
         """Run the tactile expert from ``reset(seed=seed)`` until success, crush or ``max_steps`` steps; with a
         ``driver`` (DAgger) the policy's actions are executed and the expert labels each tick from the command the
-        policy reached (``TactileGraspExpert.follow_command``)."""
+        policy reached (``TactileGraspExpert.follow_command``). ``disturbance``: under the env's pull."""
         from ..experts.tactile_grasp_expert import TactileGraspExpert
 
-        env = self.make_env(obs_type)
+        env = self.make_env(obs_type, disturbance=disturbance)
         expert = TactileGraspExpert(**self.expert_parameters(expert_options))
         expert.reset(seed)
         if driver is not None:

@@ -17,6 +17,7 @@ class EpisodeRecord:
     frames: list[dict[str, np.ndarray]] = field(default_factory=list, repr=False)
     perturbed_ticks: int = 0
     driven_by_policy: bool = False  # DAgger: a policy's actions were executed, the expert's recorded
+    disturbed_ticks: int = 0  # ticks the env's disturbance acted (its info["disturbed"]; tasks that have one)
 
 
 @dataclass(frozen=True)
@@ -115,9 +116,11 @@ class Task:
         expert_options: dict[str, float] | None = None,
         ticks_after_success: int = 0,
         driver=None,
+        disturbance: bool = False,
     ) -> EpisodeRecord:
         """``driver`` (DAgger, tasks with ``supports_dagger``): a ``PolicyDriver`` whose actions are executed
-        while the expert, following the command the policy reached, labels every tick."""
+        while the expert, following the command the policy reached, labels every tick. ``disturbance``: the
+        episode runs in the env with its disturbance on (tasks with ``supports_dagger``)."""
         raise NotImplementedError
 
 
@@ -147,13 +150,14 @@ def record_expert_episode(
         return perturb(action) if perturb is not None else action
 
     obs, _ = env.reset(seed=seed)
-    frames, success = [], False
+    frames, success, disturbed_ticks = [], False, 0
     for _ in range(max_steps):
         action = act()
         frame = to_frame(obs)
         frames.append({**frame, "action": action})
         obs, _, terminated, truncated, info = env.step(executed(frame, action))
         success = bool(info["is_success"])
+        disturbed_ticks += bool(info.get("disturbed", False))
         if terminated or truncated:
             break
     if success:
@@ -174,6 +178,7 @@ def record_expert_episode(
         frames=frames,
         perturbed_ticks=perturb.perturbed_ticks if perturb is not None else 0,
         driven_by_policy=drive is not None,
+        disturbed_ticks=disturbed_ticks,
     )
 
 
