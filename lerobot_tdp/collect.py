@@ -162,7 +162,8 @@ class CollectConfig:
             "weights_sha256": weights_sha256(self.dagger_policy_path),
             "episodes": self.dagger_episodes,
             "overrides": list(self.dagger_policy_overrides or []),
-            "disturbance": self.dagger_disturbance,
+            # only when on, so that collections recorded before the option still match their flags
+            **({"disturbance": True} if self.dagger_disturbance else {}),
         }
 
     @property
@@ -335,7 +336,7 @@ def main(argv: list[str] | None = None) -> None:
         f"Saved {len(lengths)} episodes ({sum(lengths)} frames, mean length {np.mean(lengths):.1f}) to {root}; "
         f"expert success {sum(e['success'] for e in own)}/{len(own)} attempts"
         + (f"; the DAgger policy's {sum(e['success'] for e in driven)}/{len(driven)}" if driven else "")
-        + (f", {pulled} of them disturbed." if summary["dagger"] and summary["dagger"]["disturbance"] else ".")
+        + (f", {pulled} of them disturbed." if (summary["dagger"] or {}).get("disturbance") else ".")
     )
 
 
