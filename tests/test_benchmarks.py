@@ -675,6 +675,12 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     assert step["config"] == {"dims": [3], "threshold": 0.02}  # the deadband `tdp` is evaluated with
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger"])
     assert len(collected) == 4  # reused: the same driver weights
+    # the same collection with the policy's episodes under the pull: its own folder, one flag more
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_pull_seed1001"])
+    assert collected[-1][0] == "data_dagger_pull" and datasets["dagger_pull"] == tmp_path / "data_dagger_pull"
+    pull_flags = collected[-1][1]
+    assert "--dagger_disturbance=true" in pull_flags and "--dagger_disturbance=true" not in flags
+    assert {f for f in flags if f.startswith("--dagger_")} < set(pull_flags)
 
 
 def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):

@@ -144,11 +144,38 @@ def test_too_many_failures_leave_nothing_behind(tmp_path):
         (["--task=pusht", "--root=/tmp/x", "--dagger_policy_path=/tmp"], "the pusht expert cannot label"),
         (["--task=tactile_grasp", "--root=/tmp/x", "--dagger_policy_path=/nonexistent"], "is not a checkpoint"),
         (["--task=tactile_grasp", "--root=/tmp/x", "--dagger_episodes=3"], "need --dagger_policy_path"),
+        (["--task=tactile_grasp", "--root=/tmp/x", "--dagger_disturbance=true"], "need --dagger_policy_path"),
     ],
 )
 def test_bad_arguments_are_clear(args, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         parse_args(args)
+
+
+def test_dagger_disturbance_runs_the_policys_episodes_only_under_the_disturbance(tmp_path, monkeypatch):
+    """``--dagger_disturbance=true``: the driven attempts reach the task with ``disturbance=True``, the expert's
+    own without it; meta/collection.json records the option."""
+    import lerobot_tdp.collect as collect_module
+    import lerobot_tdp.dagger as dagger
+    from lerobot_tdp.envs.tactile_grasp import TactileGraspTask
+
+    checkpoint = tmp_path / "ckpt"
+    checkpoint.mkdir()
+    (checkpoint / "config.json").write_text("{}")
+    (checkpoint / "model.safetensors").write_bytes(b"weights")
+    calls = []
+    monkeypatch.setattr(dagger, "policy_driver", lambda path, overrides: ("driver", path, overrides))
+    monkeypatch.setattr(
+        TactileGraspTask, "run_expert_episode", lambda self, *args, **kwargs: calls.append(kwargs) or "record"
+    )
+    flags = ["--task=tactile_grasp", f"--root={tmp_path / 'data'}", f"--dagger_policy_path={checkpoint}"]
+    cfg = parse_args([*flags, "--num_episodes=2", "--dagger_episodes=1", "--dagger_disturbance=true"])
+    for driven in (False, True):
+        collect_module._run_attempt(collect_module._attempt_args(cfg, 0, cfg.expert, driven))
+    assert calls[0] == {}  # the expert's own episode: no driver, no disturbance
+    assert calls[1] == {"driver": ("driver", str(checkpoint), ()), "disturbance": True}
+    assert cfg.dagger["disturbance"] is True
+    assert "disturbance" not in parse_args([*flags, "--num_episodes=2"]).dagger  # off: as recorded before it existed
 
 
 class _ScriptedEnv:

@@ -276,6 +276,17 @@ def test_a_policy_driven_episode_executes_the_policy_and_records_the_expert():
     assert np.all(labels[:, 2] < states[:, 2] - 0.002)  # recorded: the expert's "go down from here"
 
 
+def test_an_episode_run_under_the_disturbance_records_the_ticks_the_pull_acted():
+    """``run_expert_episode(disturbance=True)`` (what ``--dagger_disturbance`` asks of driven episodes): the
+    same seed's box, pulled once it rises; the expert still lifts it, and the record counts the pulled ticks."""
+    task = TactileGraspTask()
+    clean = task.run_expert_episode("state", seed=50000)
+    pulled = task.run_expert_episode("state", seed=50000, disturbance=True)
+    assert clean.success and clean.disturbed_ticks == 0
+    assert pulled.success and 0 < pulled.disturbed_ticks < pulled.length
+    assert pulled.length > clean.length  # the pull slows the lift
+
+
 def test_the_expert_finds_the_squeeze_before_its_pads_slide_off_a_resting_box():
     """The first expert version (slip gain 0.05) squeezed up so slowly that its pads slid up heavy boxes and it went
     back down to re-grasp them; at the default gain it lifts the same boxes without a re-grasp, sooner."""
