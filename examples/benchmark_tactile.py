@@ -392,28 +392,32 @@ VARIANTS = {
     "diffusion": Variant("diffusion", DP_DDIM10),
     "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
     "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
+    "tdp_squeeze_hidden_stream_only": Variant("tdp_squeeze_hidden", ["--policy.inference_mode=stream_only"]),
     "tdp_mlp": Variant("tdp_mlp"),
     "tdp_conv": Variant("tdp_conv"),
     "tdp_pca": Variant("tdp_pca"),
     "tdp_linear_state_force": Variant("tdp_linear_state_force"),
 }
-# README, tactile step 15: each lever against the crushes, paired on both conditions
+# README, tactile step 15: each lever against the crushes, paired on both conditions. A training-side lever
+# against the checkpoint of its recipe (the squeeze hidden) without the deadband, as it was measured; an
+# inference option of `tdp`'s checkpoint against that checkpoint without it.
+SQUEEZE_HIDDEN_BASE = SQUEEZE_HIDDEN_NO_DEADBAND_RUNS["tdp_squeeze_hidden"]
 STEP_15_PAIRS = [
-    ("tdp_k10", "tdp_no_deadband"),
-    *[(f"tdp_sigma{s}", "tdp_no_deadband") for s in SIGMA0S],
-    ("tdp_sigma0.3_stream_only", "tdp_stream_only"),
-    *[(f"tdp_sigma{s}_stream_only", "tdp_no_deadband") for s in SIGMA0S],
-    ("tdp_sigma0.3_ddim2", "tdp_no_deadband"),
+    ("tdp_k10", SQUEEZE_HIDDEN_BASE),
+    *[(f"tdp_sigma{s}", SQUEEZE_HIDDEN_BASE) for s in SIGMA0S],
+    ("tdp_sigma0.3_stream_only", "tdp_squeeze_hidden_stream_only"),
+    *[(f"tdp_sigma{s}_stream_only", SQUEEZE_HIDDEN_BASE) for s in SIGMA0S],
+    ("tdp_sigma0.3_ddim2", SQUEEZE_HIDDEN_BASE),
     *[(f"tdp_ws{s}", "tdp_no_deadband") for s in (0.1, 0.05, 0.35, 0.5)],
     ("tdp_n4", "tdp_no_deadband"),
     ("tdp_n6", "tdp_no_deadband"),
     ("tdp_stream_only", "tdp_no_deadband"),
-    ("tdp_past_success", "tdp_no_deadband"),
-    ("tdp_easing", "tdp_no_deadband"),
-    ("tdp_easing0.002", "tdp_no_deadband"),
+    ("tdp_past_success", SQUEEZE_HIDDEN_BASE),
+    ("tdp_easing", SQUEEZE_HIDDEN_BASE),
+    ("tdp_easing0.002", SQUEEZE_HIDDEN_BASE),
     ("tdp_easing0.002", "tdp_easing"),
     *[(name, "tdp_no_deadband") for name in list(NO_DEADBAND_RUNS.values())[1:]],
-    ("tdp_rate_log", "tdp_no_deadband"),
+    ("tdp_rate_log", SQUEEZE_HIDDEN_BASE),
 ]
 COMPARISONS = [
     # the default against its blind twin, its paper init and LeRobot's DP (all with the deadband where TDP);
