@@ -49,7 +49,8 @@ while the expert labels them (run ``--policies=tdp`` first: its checkpoint drive
 far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_seen`` and its seed replicas train
 ``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
 labels version 2, driven by today's ``tdp``); ``tdp_dagger_pull`` and its seed replicas train it on the same
-collection with the policy's episodes run under the pull (README step 29).
+collection with the policy's episodes run under the pull (README step 29), ``tdp_dagger_pull100`` on 100 such
+episodes instead of 300.
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -156,13 +157,22 @@ DAGGER_EPISODES = 300
 DAGGER_UNDER_PULL = ["--dagger_disturbance=true"]
 
 
+# `tdp_dagger_pull100`: a third of the driven episodes (100 after the 300 demonstrations), the dose of DAgger data:
+# both collections above raised the clean crushes by the same 5.7 points (README, tactile step 29).
+FEWER_DAGGER_EPISODES = 100
+
+
 def dagger_under_pull_collection(work: Path) -> list[str]:
     return [*dagger_collection(work), *DAGGER_UNDER_PULL]
 
 
-def dagger_collection(work: Path) -> list[str]:
+def fewer_dagger_under_pull_collection(work: Path) -> list[str]:
+    return [*dagger_collection(work, FEWER_DAGGER_EPISODES), *DAGGER_UNDER_PULL]
+
+
+def dagger_collection(work: Path, driven: int = DAGGER_EPISODES) -> list[str]:
     """The DAgger collection's flags for this work dir: `tdp`'s trained checkpoint (the runner's seed 1000),
-    linked with the deadband its evaluation uses, drives the last DAGGER_EPISODES of 600 episodes."""
+    linked with the deadband its evaluation uses, drives ``driven`` episodes after the tier's 300 demonstrations."""
     import json
 
     from lerobot_tdp.benchmark_runner import checkpoint_with_postprocessor
@@ -176,8 +186,8 @@ def dagger_collection(work: Path) -> list[str]:
     driver = work / "train" / "tdp_dagger_driver"
     checkpoint_with_postprocessor(checkpoint, HOLD, driver)  # anew: `tdp` may have been trained again
     return [
-        f"--num_episodes={2 * DAGGER_EPISODES}",
-        f"--dagger_episodes={DAGGER_EPISODES}",
+        f"--num_episodes={TIERS['cpu'].episodes + driven}",
+        f"--dagger_episodes={driven}",
         f"--dagger_policy_path={driver}",
         f"--dagger_policy_overrides={json.dumps(WARM_START)}",
     ]
@@ -219,6 +229,8 @@ DAGGER_SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_dagger_squeeze_seen_seed{seed}" for 
 DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
 DAGGER_PULL_REPLICAS = {seed: f"tdp_dagger_pull_seed{seed}" for seed in TRAIN_SEEDS}
 DAGGER_PULL_TRAININGS = ["tdp_dagger_pull", *DAGGER_PULL_REPLICAS.values()]
+DAGGER_PULL100_REPLICAS = {seed: f"tdp_dagger_pull100_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_PULL100_TRAININGS = ["tdp_dagger_pull100", *DAGGER_PULL100_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", TDP_RECIPE),
     "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
@@ -274,6 +286,12 @@ RUNS = {
     # `tdp`'s recipe on the DAgger data whose driven episodes ran under the pull (three trainings)
     "tdp_dagger_pull": Run("tdp", TDP_RECIPE, dataset="dagger_pull"),
     **{name: Run("tdp", TDP_RECIPE, dataset="dagger_pull", seed=seed) for seed, name in DAGGER_PULL_REPLICAS.items()},
+    # ... and on a third of those driven episodes (three trainings)
+    "tdp_dagger_pull100": Run("tdp", TDP_RECIPE, dataset="dagger_pull100"),
+    **{
+        name: Run("tdp", TDP_RECIPE, dataset="dagger_pull100", seed=seed)
+        for seed, name in DAGGER_PULL100_REPLICAS.items()
+    },
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -341,7 +359,12 @@ VARIANTS = {
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DAGGER_TRAININGS},
     **{
         name: Variant(name, WARM_START, postprocessor_overrides=HOLD)
-        for name in (*DAGGER_SQUEEZE_SEEN_TRAININGS, *SQUEEZE_HIDDEN_TRAININGS, *DAGGER_PULL_TRAININGS)
+        for name in (
+            *DAGGER_SQUEEZE_SEEN_TRAININGS,
+            *SQUEEZE_HIDDEN_TRAININGS,
+            *DAGGER_PULL_TRAININGS,
+            *DAGGER_PULL100_TRAININGS,
+        )
     },
     **{name: Variant(run, WARM_START) for run, name in SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.items()},
     **{name: Variant(run, WARM_START) for run, name in NO_DEADBAND_RUNS.items()},
@@ -524,6 +547,7 @@ SPEC = BenchmarkSpec(
         "steady_close": STEADY_CLOSE,
         "dagger": dagger_collection,
         "dagger_pull": dagger_under_pull_collection,
+        "dagger_pull100": fewer_dagger_under_pull_collection,
     },
     train_common=matched_train_args,
     replicas={
@@ -539,6 +563,7 @@ SPEC = BenchmarkSpec(
         "tdp_squeeze_hidden": SQUEEZE_HIDDEN_TRAININGS,
         "tdp_dagger_squeeze_seen": DAGGER_SQUEEZE_SEEN_TRAININGS,
         "tdp_dagger_pull": DAGGER_PULL_TRAININGS,
+        "tdp_dagger_pull100": DAGGER_PULL100_TRAININGS,
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
@@ -556,6 +581,8 @@ SPEC = BenchmarkSpec(
         ("tdp_dagger_squeeze_seen", "tdp"),
         ("tdp_dagger_pull", "tdp"),
         ("tdp_dagger_pull", "tdp_dagger_squeeze_seen"),
+        ("tdp_dagger_pull100", "tdp"),
+        ("tdp_dagger_pull100", "tdp_dagger_pull"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),

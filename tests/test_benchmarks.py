@@ -681,6 +681,10 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     pull_flags = collected[-1][1]
     assert "--dagger_disturbance=true" in pull_flags and "--dagger_disturbance=true" not in flags
     assert {f for f in flags if f.startswith("--dagger_")} < set(pull_flags)
+    # ... and with a third of the driven episodes after the same 300 demonstrations
+    benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_pull100"])
+    assert collected[-1][0] == "data_dagger_pull100"
+    assert {"--num_episodes=400", "--dagger_episodes=100", "--dagger_disturbance=true"} < set(collected[-1][1])
 
 
 def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):
