@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 # Which labelling rules a DAgger collection used, recorded in meta/collection.json: 1, the expert follows the
-# command the policy reached; 2, and leaves a re-grasp once the box is off the table (README, tactile step 26).
-LABELS_VERSION = 2
+# command the policy reached; 2, and leaves a re-grasp once the box is off the table (README, tactile step 26);
+# 3, and holds a squeeze the policy raised past the touch force while closing instead of lowering it (step 29).
+LABELS_VERSION = 3
 
 
 def weights_sha256(policy_path: Path) -> str:

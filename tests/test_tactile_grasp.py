@@ -232,6 +232,26 @@ def test_a_following_expert_labels_from_the_command_another_controller_reached()
     np.testing.assert_allclose(targets, float(env.command[2]) - DESCEND_STEP, atol=1e-6)
 
 
+def test_a_following_expert_holds_a_close_the_policy_squeezed_past_the_touch_force():
+    """Labels version 3: in the default close the expert's own command rises to the touch force; following a
+    policy that squeezed past it, the label holds that squeeze (rate 0) instead of lowering it back, and one
+    still below it is closed up to it."""
+    from lerobot_tdp.experts.tactile_grasp_expert import TOUCH_FORCE
+
+    env = TactileGraspEnv()
+    env.reset(seed=0)
+    expert = TactileGraspExpert()
+    expert.reset(0)
+    expert.follow_command = True
+    rates = {}
+    for squeeze in (0.2, 0.34):
+        expert.phase = "close"
+        env.data.ctrl[3] = squeeze  # the command the policy reached
+        rates[squeeze] = float(expert.act(env)[3])
+    assert rates[0.34] == 0.0  # held (version 2 labelled a negative rate back towards 0.3 N)
+    assert rates[0.2] > 0.0 and TOUCH_FORCE > 0.2
+
+
 def test_a_following_expert_leaves_a_regrasp_once_the_box_is_off_the_table():
     """The expert's own re-grasp ends at the grasp height; a policy lifting on never takes the hand there, so a
     following expert leaves the re-grasp once the box is lifted (and labels the lift again), its own stays."""

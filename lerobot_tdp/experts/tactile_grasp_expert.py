@@ -59,7 +59,9 @@ class _GraspMotion:
     action is what the expert would do from the state the policy drove to. Its phase follows the state too: a
     re-grasp (pads slid up a resting box) ends once the box is off the table, where the expert's own re-grasp
     ends at the grasp height, which a policy lifting on may never reach (README, tactile step 26: the first
-    DAgger collection stayed in the re-grasp, labelling "go down, ignore slip", on 16 % of the driven ticks)."""
+    DAgger collection stayed in the re-grasp, labelling "go down, ignore slip", on 16 % of the driven ticks). In
+    the default close a squeeze the policy raised past the touch force is held, where the expert's own close
+    only ever rises to it (step 29: labels version 2 lowered it on 5 % of the driven squeezing ticks)."""
 
     follow_command = False
 
@@ -158,9 +160,13 @@ class TactileGraspExpert(_GraspMotion):
         self.force = TOUCH_FORCE if self.close_rate == 0 else self.open_force
 
     def follow(self, env) -> None:
-        # The default close moves the command to the touch force, a target that needs no take-over.
+        command = float(env.command[3])
         if self.phase in ("lift", "regrasp") or (self.phase == "close" and self.close_rate > 0):
-            self.force = float(env.command[3])
+            self.force = command
+        elif self.phase == "close":
+            # The default close moves the command up to the touch force; a squeeze the policy already raised past
+            # it is held, not lowered back (the expert never lowers a squeeze on the box: README, tactile step 29).
+            self.force = max(TOUCH_FORCE, command)
 
     def closing_force(self) -> float:
         if self.close_rate > 0 and self.phase == "close":
