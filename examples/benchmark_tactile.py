@@ -212,24 +212,31 @@ TIERS = {
 # Wider training tubes than the default σ0 = 0.1, chosen on validation seeds (README, tactile step 15)
 SIGMA0S = (0.2, 0.3)
 TRAIN_SEEDS = (1001, 1002)  # beside the runner's default 1000, which every other run trains with
-SEED_REPLICAS = {seed: f"tdp_seed{seed}" for seed in TRAIN_SEEDS}  # `tdp`'s recipe at those seeds
-RATE_LOG_REPLICAS = {seed: f"tdp_rate_log_seed{seed}" for seed in TRAIN_SEEDS}
-DEMOS600_REPLICAS = {seed: f"tdp_demos600_seed{seed}" for seed in TRAIN_SEEDS}
+
+
+def seed_replicas(run: str) -> dict[int, str]:
+    """A recipe's runs at the other training seeds: {seed: "<run>_seed<seed>"}."""
+    return {seed: f"{run}_seed{seed}" for seed in TRAIN_SEEDS}
+
+
+SEED_REPLICAS = seed_replicas("tdp")  # `tdp`'s recipe at those seeds
+RATE_LOG_REPLICAS = seed_replicas("tdp_rate_log")
+DEMOS600_REPLICAS = seed_replicas("tdp_demos600")
 DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three trainings, seed 1000 first
 TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
-SLIP_LOG_REPLICAS = {seed: f"tdp_slip_log_seed{seed}" for seed in TRAIN_SEEDS}
+SLIP_LOG_REPLICAS = seed_replicas("tdp_slip_log")
 SLIP_LOG_TRAININGS = ["tdp_slip_log", *SLIP_LOG_REPLICAS.values()]
-STEADY_CLOSE_REPLICAS = {seed: f"tdp_steady_close_seed{seed}" for seed in TRAIN_SEEDS}
+STEADY_CLOSE_REPLICAS = seed_replicas("tdp_steady_close")
 STEADY_CLOSE_TRAININGS = ["tdp_steady_close", *STEADY_CLOSE_REPLICAS.values()]
-DAGGER_REPLICAS = {seed: f"tdp_dagger_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_REPLICAS = seed_replicas("tdp_dagger")
 DAGGER_TRAININGS = ["tdp_dagger", *DAGGER_REPLICAS.values()]
-SQUEEZE_HIDDEN_REPLICAS = {seed: f"tdp_squeeze_hidden_seed{seed}" for seed in TRAIN_SEEDS}
+SQUEEZE_HIDDEN_REPLICAS = seed_replicas("tdp_squeeze_hidden")
 SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
-DAGGER_SQUEEZE_SEEN_REPLICAS = {seed: f"tdp_dagger_squeeze_seen_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_SQUEEZE_SEEN_REPLICAS = seed_replicas("tdp_dagger_squeeze_seen")
 DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
-DAGGER_PULL_REPLICAS = {seed: f"tdp_dagger_pull_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_PULL_REPLICAS = seed_replicas("tdp_dagger_pull")
 DAGGER_PULL_TRAININGS = ["tdp_dagger_pull", *DAGGER_PULL_REPLICAS.values()]
-DAGGER_PULL100_REPLICAS = {seed: f"tdp_dagger_pull100_seed{seed}" for seed in TRAIN_SEEDS}
+DAGGER_PULL100_REPLICAS = seed_replicas("tdp_dagger_pull100")
 DAGGER_PULL100_TRAININGS = ["tdp_dagger_pull100", *DAGGER_PULL100_REPLICAS.values()]
 RUNS = {
     "tdp": Run("tdp", TDP_RECIPE),
