@@ -50,7 +50,8 @@ far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_s
 ``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
 labels version 2, driven by today's ``tdp``); ``tdp_dagger_pull`` and its seed replicas train it on the same
 collection with the policy's episodes run under the pull (README step 29), ``tdp_dagger_pull100`` on 100 such
-episodes instead of 300.
+episodes instead of 300; their ``_deadband0.05`` variants execute the squeeze rate as 0 below 0.05 instead of 0.02
+(README step 30).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.
@@ -347,6 +348,9 @@ HOLD = deadband(DEADBAND)
 NO_DEADBAND_RUNS = deadband_runs("no_deadband")
 SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = deadband_runs("no_deadband", SQUEEZE_HIDDEN_TRAININGS)
 WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
+# DAgger's trainings creep on held squeezes by rates of 0.02-0.05, open loop (README, tactile step 30)
+DAGGER_PULL_WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}", DAGGER_PULL_TRAININGS)
+DAGGER_PULL100_WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}", DAGGER_PULL100_TRAININGS)
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START, postprocessor_overrides=HOLD),
@@ -378,7 +382,8 @@ VARIANTS = {
     **{name: Variant(name, WARM_START) for name in ["tdp_rate_log", *RATE_LOG_REPLICAS.values()]},
     **{
         name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
-        for run, name in WIDER_DEADBAND_RUNS.items()
+        for runs in (WIDER_DEADBAND_RUNS, DAGGER_PULL_WIDER_DEADBAND_RUNS, DAGGER_PULL100_WIDER_DEADBAND_RUNS)
+        for run, name in runs.items()
     },
     # the warm start's re-noised action denoised in another number of steps than the default 2 (validation): 1 step is
     # its x0 prediction from t = 24; 3 and 4 steps denoise [24, 16, 7] and [24, 18, 11, 5] instead of [24, 11]
@@ -572,6 +577,8 @@ SPEC = BenchmarkSpec(
         "tdp_dagger_pull": DAGGER_PULL_TRAININGS,
         "tdp_dagger_pull100": DAGGER_PULL100_TRAININGS,
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
+        f"tdp_dagger_pull_deadband{WIDER_DEADBAND}": list(DAGGER_PULL_WIDER_DEADBAND_RUNS.values()),
+        f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}": list(DAGGER_PULL100_WIDER_DEADBAND_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
@@ -590,11 +597,15 @@ SPEC = BenchmarkSpec(
         ("tdp_dagger_pull", "tdp_dagger_squeeze_seen"),
         ("tdp_dagger_pull100", "tdp"),
         ("tdp_dagger_pull100", "tdp_dagger_pull"),
+        (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp"),
+        (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
+        (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp_dagger_pull"),
+        (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp_dagger_pull100"),
         *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
         *[(f"tdp_demos600_ws{w}", "tdp_demos600") for w in WARM_START_NEAR],
         *[(f"tdp_n{n}", "tdp") for n in LONGER_CHUNKS],
