@@ -50,7 +50,8 @@ far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_s
 ``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
 labels version 2, driven by today's ``tdp``); ``tdp_dagger_pull`` and its seed replicas train it on the same
 collection with the policy's episodes run under the pull (README step 29), ``tdp_dagger_pull100`` on 100 such
-episodes instead of 300; their ``_deadband0.05`` variants execute the squeeze rate as 0 below 0.05 instead of 0.02
+episodes instead of 300; their ``_deadband0.05`` variants execute the squeeze rate as 0 below 0.05 instead of 0.02, and
+the ``_strength0.1`` variants of theirs and of ``tdp``'s trainings warm-start with strength 0.1 instead of 0.25
 (README step 30).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
@@ -336,7 +337,7 @@ def deadband(threshold: float) -> dict[str, dict]:
     return {"tdp_action_deadband_processor": {"dims": [3], "threshold": threshold}}
 
 
-def deadband_runs(suffix: str, trainings: list[str] = TDP_TRAININGS) -> dict[str, str]:
+def training_variants(suffix: str, trainings: list[str] = TDP_TRAININGS) -> dict[str, str]:
     """A recipe's trainings (`tdp`'s three by default) → the names of their variants ``<training>_<suffix>``."""
     return {name: f"{name}_{suffix}" for name in trainings}
 
@@ -345,12 +346,17 @@ def deadband_runs(suffix: str, trainings: list[str] = TDP_TRAININGS) -> dict[str
 # replicas execute the squeeze rate with the deadband; `tdp_no_deadband` is `tdp`'s checkpoint without it, the base
 # every earlier lever (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
-NO_DEADBAND_RUNS = deadband_runs("no_deadband")
-SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = deadband_runs("no_deadband", SQUEEZE_HIDDEN_TRAININGS)
-WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}")
+NO_DEADBAND_RUNS = training_variants("no_deadband")
+SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = training_variants("no_deadband", SQUEEZE_HIDDEN_TRAININGS)
+WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}")
+# A warm start re-noised less than 0.25 (README, tactile step 30: in-process, DAgger's clean crushes start at a chunk
+# boundary whose fresh hand height jumps by 4-14 mm), on `tdp`'s and DAgger's trainings, paired within each
+LOW_STRENGTH = 0.1
+TDP_LOW_STRENGTH_RUNS = training_variants(f"strength{LOW_STRENGTH}")
+DAGGER_PULL_LOW_STRENGTH_RUNS = training_variants(f"strength{LOW_STRENGTH}", DAGGER_PULL_TRAININGS)
 # DAgger's trainings creep on held squeezes by rates of 0.02-0.05, open loop (README, tactile step 30)
-DAGGER_PULL_WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}", DAGGER_PULL_TRAININGS)
-DAGGER_PULL100_WIDER_DEADBAND_RUNS = deadband_runs(f"deadband{WIDER_DEADBAND}", DAGGER_PULL100_TRAININGS)
+DAGGER_PULL_WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}", DAGGER_PULL_TRAININGS)
+DAGGER_PULL100_WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}", DAGGER_PULL100_TRAININGS)
 VARIANTS = {
     "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),
     "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START, postprocessor_overrides=HOLD),
@@ -383,6 +389,11 @@ VARIANTS = {
     **{
         name: Variant(run, WARM_START, postprocessor_overrides=deadband(WIDER_DEADBAND))
         for runs in (WIDER_DEADBAND_RUNS, DAGGER_PULL_WIDER_DEADBAND_RUNS, DAGGER_PULL100_WIDER_DEADBAND_RUNS)
+        for run, name in runs.items()
+    },
+    **{
+        name: Variant(run, warm_start(LOW_STRENGTH), postprocessor_overrides=HOLD)
+        for runs in (TDP_LOW_STRENGTH_RUNS, DAGGER_PULL_LOW_STRENGTH_RUNS)
         for run, name in runs.items()
     },
     # the warm start's re-noised action denoised in another number of steps than the default 2 (validation): 1 step is
@@ -579,6 +590,8 @@ SPEC = BenchmarkSpec(
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
         f"tdp_dagger_pull_deadband{WIDER_DEADBAND}": list(DAGGER_PULL_WIDER_DEADBAND_RUNS.values()),
         f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}": list(DAGGER_PULL100_WIDER_DEADBAND_RUNS.values()),
+        f"tdp_strength{LOW_STRENGTH}": list(TDP_LOW_STRENGTH_RUNS.values()),
+        f"tdp_dagger_pull_strength{LOW_STRENGTH}": list(DAGGER_PULL_LOW_STRENGTH_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
         **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
@@ -599,6 +612,8 @@ SPEC = BenchmarkSpec(
         ("tdp_dagger_pull100", "tdp_dagger_pull"),
         (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp"),
         (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp"),
+        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", "tdp"),
+        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", f"tdp_strength{LOW_STRENGTH}"),
     ],
     option_comparisons=[
         ("tdp", "tdp_no_deadband"),
@@ -606,6 +621,8 @@ SPEC = BenchmarkSpec(
         (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
         (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp_dagger_pull"),
         (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp_dagger_pull100"),
+        (f"tdp_strength{LOW_STRENGTH}", "tdp"),
+        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", "tdp_dagger_pull"),
         *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
         *[(f"tdp_demos600_ws{w}", "tdp_demos600") for w in WARM_START_NEAR],
         *[(f"tdp_n{n}", "tdp") for n in LONGER_CHUNKS],
