@@ -967,3 +967,22 @@ def test_evaluation_logs_of_names_with_a_dot_stay_apart(tmp_path):
     cmd = [sys.executable, "-c", "import sys; sys.stdout.buffer.write(b'ok \\xe2\\x96')"]
     output, _ = run_cli(cmd, logs[0])
     assert output.startswith("ok ") and logs[0].exists() and not logs[1].exists()
+
+
+def test_closed_loop_diagnosis_finds_boundary_jumps_on_the_box_and_the_last_squeeze_burst():
+    diagnosis = _load_example("tactile_closed_loop")
+    z = np.linspace(0.035, 0.05, 20)  # (T,) a steady lift...
+    z[16:] -= 0.010  # ... whose chunk at tick 16 starts 10 mm lower
+    z[8:] += 0.003  # ... and whose chunk at tick 8 starts 3 mm higher, before the pads touch
+    rate = np.zeros(20)
+    rate[[3, 17, 18, 19]] = [0.05, 0.13, 0.01, 0.13]  # the last burst: only tick 19 (tick 18 is inside the deadband)
+    squeeze = np.where(np.arange(20) >= 10, 1.2, 0.0)  # the pads squeeze from tick 10 on
+    episode = {"policy": np.stack([z, z, z, rate], axis=1), "squeeze": squeeze, "label": np.zeros((20, 4))}
+    ticks, jumps = diagnosis.boundary_jumps(episode, chunk=8)
+    assert ticks.tolist() == [16]  # the boundary at tick 8 is before contact
+    np.testing.assert_allclose(jumps, [-0.010 + 0.015 / 19], atol=1e-9)
+    assert diagnosis.last_burst_start(episode) == 19
+    episode["crushed"] = True
+    described = diagnosis.describe_failure(episode, chunk=8)
+    assert "crushed, 20 ticks, last squeeze-up burst from t19" in described
+    assert "boundary jumps > 4 mm before it: t16 -9.2 mm" in described
