@@ -510,6 +510,12 @@ COMPARISONS = [
     ("tdp_dagger_pull", "tdp", "disturbed"),
     ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "clean"),
     ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "disturbed"),
+    # the recipe that meets the crush goal in both conditions (README, tactile step 30), seed-1000 training
+    *[
+        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", base, condition)
+        for base in ("tdp", "diffusion_tactile")
+        for condition in ("clean", "disturbed")
+    ],
 ]
 
 
