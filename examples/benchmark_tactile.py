@@ -301,6 +301,8 @@ RUNS = {
         name: Run("tdp", TDP_RECIPE, dataset="dagger_pull100", seed=seed)
         for seed, name in DAGGER_PULL100_REPLICAS.items()
     },
+    # ... and blind, on the same aggregate: what touch is worth to the recipe of step 30
+    "tdp_dagger_pull_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND], dataset="dagger_pull"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -396,6 +398,9 @@ VARIANTS = {
         for runs in (TDP_LOW_STRENGTH_RUNS, DAGGER_PULL_LOW_STRENGTH_RUNS)
         for run, name in runs.items()
     },
+    f"tdp_dagger_pull_no_tactile_strength{LOW_STRENGTH}": Variant(
+        "tdp_dagger_pull_no_tactile", warm_start(LOW_STRENGTH), postprocessor_overrides=HOLD
+    ),
     # the warm start's re-noised action denoised in another number of steps than the default 2 (validation): 1 step is
     # its x0 prediction from t = 24; 3 and 4 steps denoise [24, 16, 7] and [24, 18, 11, 5] instead of [24, 11]
     **{
@@ -513,7 +518,7 @@ COMPARISONS = [
     # the recipe that meets the crush goal in both conditions (README, tactile step 30), seed-1000 training
     *[
         (f"tdp_dagger_pull_strength{LOW_STRENGTH}", base, condition)
-        for base in ("tdp", "diffusion_tactile")
+        for base in ("tdp", "diffusion_tactile", f"tdp_dagger_pull_no_tactile_strength{LOW_STRENGTH}")
         for condition in ("clean", "disturbed")
     ],
 ]
