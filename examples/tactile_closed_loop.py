@@ -22,8 +22,8 @@ from lerobot_tdp.dagger import PolicyDriver
 from lerobot_tdp.envs.tactile_grasp import (
     GRIP_RANGE,
     SQUEEZE_RATE_MAX,
+    TactileGraspEnv,
     TactileGraspTask,
-    sample_hidden_object,
     squeeze_exp,
     squeeze_log,
 )
@@ -46,7 +46,10 @@ def drive_episode(task: TactileGraspTask, driver: PolicyDriver, seed: int) -> di
     squeeze = np.array([f["observation.state"][7] for f in episode.frames])  # (T,) the last command
     rate = np.clip(emitted[-1][3], -SQUEEZE_RATE_MAX, SQUEEZE_RATE_MAX)
     final = np.clip(squeeze_exp(squeeze_log(squeeze[-1]) + rate), *GRIP_RANGE)  # the last tick's command
-    crush_force = sample_hidden_object(np.random.default_rng(seed), disturbance=False).crush_force  # the env's draw
+    env = TactileGraspEnv(render_mode=None)
+    env.reset(seed=seed)  # the episode's hidden box, as the env draws it
+    crush_force = env.hidden.crush_force
+    env.close()
     return {
         "success": episode.success,
         "crushed": bool(max(squeeze.max(), final) > crush_force),
