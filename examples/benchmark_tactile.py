@@ -148,11 +148,11 @@ SLIP_LOG = ["--policy.tactile_signed_log_channels=[1,2]", "--policy.tactile_sign
 # 0.38 N, 133 ticks to success against 99.5 / 100 %, 0.30 N, 132), not on a policy.
 STEADY_CLOSE = ['--expert_options={"close_rate": 0.075, "open_force": -0.1}']
 # DAgger (`tdp_dagger`): the tier's 300 demonstrations (the same seeds, the same frames) and 300 episodes on the
-# seeds after them that `tdp`'s seed-1000 checkpoint drives, as it is evaluated (warm start, deadband), while the
-# expert labels every tick from the command the policy reached. The crushes come from states the expert never
+# seeds after them that `tdp_no_dagger`'s seed-1000 checkpoint drives, as it is evaluated (warm start, deadband),
+# while the expert labels every tick from the command the policy reached. The crushes come from states the expert never
 # meets (a squeeze already above its own, a burst of slip near lift-off: README, tactile steps 16 and 23-25); these
 # episodes are the policy's own states, labelled. The control is `tdp_demos600`: 600 expert demonstrations.
-DAGGER_EPISODES = 300
+DAGGER_SHARE = 1.0  # driven episodes per demonstration: 300 at the CPU tier
 # `tdp_dagger_pull`: the same collection with the policy's episodes run under the pull. DAgger on clean episodes
 # lowered the disturbed crushes and raised the clean ones (README, tactile step 28); the crushes that remain are
 # under the pull, so this labels the states the policy reaches there. The expert's 300 demonstrations stay clean.
@@ -161,34 +161,40 @@ DAGGER_UNDER_PULL = ["--dagger_disturbance=true"]
 
 # `tdp_dagger_pull100`: a third of the driven episodes (100 after the 300 demonstrations), the dose of DAgger data:
 # both collections above raised the clean crushes by the same 5.7 points (README, tactile step 29).
-FEWER_DAGGER_EPISODES = 100
+FEWER_DAGGER_SHARE = 1 / 3
+# The checkpoint that drives every DAgger collection: `tdp`'s recipe trained on the demonstrations alone (the
+# runner trains it first when a chosen run needs a DAgger collection).
+DAGGER_DRIVER = "tdp_no_dagger"
 
 
-def dagger_under_pull_collection(work: Path) -> list[str]:
-    return [*dagger_collection(work), *DAGGER_UNDER_PULL]
+def dagger_under_pull_collection(work: Path, tier: Tier) -> list[str]:
+    return [*dagger_collection(work, tier), *DAGGER_UNDER_PULL]
 
 
-def fewer_dagger_under_pull_collection(work: Path) -> list[str]:
-    return [*dagger_collection(work, FEWER_DAGGER_EPISODES), *DAGGER_UNDER_PULL]
+def fewer_dagger_under_pull_collection(work: Path, tier: Tier) -> list[str]:
+    return [*dagger_collection(work, tier, FEWER_DAGGER_SHARE), *DAGGER_UNDER_PULL]
 
 
-def dagger_collection(work: Path, driven: int = DAGGER_EPISODES) -> list[str]:
-    """The DAgger collection's flags for this work dir: `tdp`'s trained checkpoint (the runner's seed 1000),
-    linked with the deadband its evaluation uses, drives ``driven`` episodes after the tier's 300 demonstrations."""
+def dagger_collection(work: Path, tier: Tier, share: float = DAGGER_SHARE) -> list[str]:
+    """The DAgger collection's flags for this work dir: `tdp_no_dagger`'s trained checkpoint (the runner's seed
+    1000), linked with the deadband its evaluation uses, drives ``share`` × the tier's demonstrations episodes
+    after them."""
     import json
 
     from lerobot_tdp.benchmark_runner import checkpoint_with_postprocessor
 
-    checkpoint = work / "train" / "tdp" / "checkpoints" / "last" / "pretrained_model"
+    checkpoint = work / "train" / DAGGER_DRIVER / "checkpoints" / "last" / "pretrained_model"
     if not (checkpoint / "model.safetensors").exists():
         raise FileNotFoundError(
-            f"the DAgger collection is driven by `tdp`'s checkpoint, and {checkpoint} holds none yet: run "
-            "`python examples/benchmark_tactile.py --policies=tdp` (same --tier, --seeds and --work_dir) first."
+            f"the DAgger collection is driven by `{DAGGER_DRIVER}`'s checkpoint, and {checkpoint} holds none yet: run "
+            f"`python examples/benchmark_tactile.py --policies={DAGGER_DRIVER}` (same --tier, --seeds and --work_dir) "
+            "first."
         )
     driver = work / "train" / "tdp_dagger_driver"
-    checkpoint_with_postprocessor(checkpoint, HOLD, driver)  # anew: `tdp` may have been trained again
+    checkpoint_with_postprocessor(checkpoint, HOLD, driver)  # anew: the driver may have been trained again
+    driven = max(1, round(tier.episodes * share))
     return [
-        f"--num_episodes={TIERS['cpu'].episodes + driven}",
+        f"--num_episodes={tier.episodes + driven}",
         f"--dagger_episodes={driven}",
         f"--dagger_policy_path={driver}",
         f"--dagger_policy_overrides={json.dumps(WARM_START)}",
@@ -221,11 +227,13 @@ def seed_replicas(run: str) -> dict[int, str]:
     return {seed: f"{run}_seed{seed}" for seed in TRAIN_SEEDS}
 
 
-SEED_REPLICAS = seed_replicas("tdp")  # `tdp`'s recipe at those seeds
+TDP_REPLICAS = seed_replicas("tdp")  # `tdp` at those seeds
+TDP_TRAININGS = ["tdp", *TDP_REPLICAS.values()]  # `tdp`'s three trainings on the DAgger aggregate, seed 1000 first
+SEED_REPLICAS = seed_replicas(DAGGER_DRIVER)  # `tdp`'s recipe on the demonstrations alone, at those seeds
+NO_DAGGER_TRAININGS = [DAGGER_DRIVER, *SEED_REPLICAS.values()]
 RATE_LOG_REPLICAS = seed_replicas("tdp_rate_log")
 DEMOS600_REPLICAS = seed_replicas("tdp_demos600")
 DEMOS600_TRAININGS = ["tdp_demos600", *DEMOS600_REPLICAS.values()]  # its three trainings, seed 1000 first
-TDP_TRAININGS = ["tdp", *SEED_REPLICAS.values()]  # `tdp`'s recipe, seeds 1000-1002
 SLIP_LOG_REPLICAS = seed_replicas("tdp_slip_log")
 SLIP_LOG_TRAININGS = ["tdp_slip_log", *SLIP_LOG_REPLICAS.values()]
 STEADY_CLOSE_REPLICAS = seed_replicas("tdp_steady_close")
@@ -236,20 +244,29 @@ SQUEEZE_HIDDEN_REPLICAS = seed_replicas("tdp_squeeze_hidden")
 SQUEEZE_HIDDEN_TRAININGS = ["tdp_squeeze_hidden", *SQUEEZE_HIDDEN_REPLICAS.values()]
 DAGGER_SQUEEZE_SEEN_REPLICAS = seed_replicas("tdp_dagger_squeeze_seen")
 DAGGER_SQUEEZE_SEEN_TRAININGS = ["tdp_dagger_squeeze_seen", *DAGGER_SQUEEZE_SEEN_REPLICAS.values()]
-DAGGER_PULL_REPLICAS = seed_replicas("tdp_dagger_pull")
-DAGGER_PULL_TRAININGS = ["tdp_dagger_pull", *DAGGER_PULL_REPLICAS.values()]
 DAGGER_PULL100_REPLICAS = seed_replicas("tdp_dagger_pull100")
 DAGGER_PULL100_TRAININGS = ["tdp_dagger_pull100", *DAGGER_PULL100_REPLICAS.values()]
 RUNS = {
-    "tdp": Run("tdp", TDP_RECIPE),
-    "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
+    # the default (README, tactile step 30): `tdp`'s recipe on the demonstrations and the DAgger episodes that
+    # `tdp_no_dagger` drove under the pull, labelled by the expert; three trainings
+    "tdp": Run("tdp", TDP_RECIPE, dataset="dagger_pull"),
+    **{name: Run("tdp", TDP_RECIPE, dataset="dagger_pull", seed=seed) for seed, name in TDP_REPLICAS.items()},
+    # ... blind, on the same aggregate: what touch is worth
+    "tdp_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND], dataset="dagger_pull"),
+    # the same recipe on the demonstrations alone (the default of steps 27-29, then called `tdp`): the driver
+    DAGGER_DRIVER: Run("tdp", TDP_RECIPE),
+    "tdp_no_dagger_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND]),
     # the previous default, which sees the hand's motion and the squeeze it commanded (README, tactile steps 9-13)
     "tdp_hand_motion": Run("tdp", TDP_BEST),
     "tdp_hand_motion_no_tactile": Run("tdp", [*TDP_BEST, *BLIND]),
     "tdp_recovery": Run("tdp", TDP_BEST, dataset="recovery_squeeze"),
     "tdp_recovery_hand": Run("tdp", TDP_BEST, dataset="recovery_hand_squeeze"),
-    "diffusion_tactile": Run("diffusion", dataset="touch_as_env_state"),
-    "diffusion": Run("diffusion"),  # reads state + environment state (the box position): no touch
+    # LeRobot's DP on the same aggregate as `tdp`, given touch and blind (it reads state + environment state: the
+    # box position, and for `diffusion_tactile` the tactile vector after it); `_no_dagger`: on the demonstrations
+    "diffusion_tactile": Run("diffusion", dataset="dagger_pull_touch_as_env_state"),
+    "diffusion": Run("diffusion", dataset="dagger_pull"),
+    "diffusion_tactile_no_dagger": Run("diffusion", dataset="touch_as_env_state"),
+    "diffusion_no_dagger": Run("diffusion"),
     "tdp_mlp": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=mlp"]),
     "tdp_conv": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=conv"]),
     "tdp_pca": Run("tdp", [*SIGNED_LOG, "--policy.tactile_encoder=pca"]),
@@ -260,7 +277,7 @@ RUNS = {
     "tdp_past_success": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="past_success"),
     "tdp_easing": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing"),
     "tdp_easing0.002": Run("tdp", [*TDP_BEST, *NO_COPYCAT], dataset="easing0.002"),
-    # `tdp`'s recipe trained again with other seeds (README, tactile step 18: the spread between trainings)
+    # `tdp_no_dagger` trained again with other seeds (README, tactile step 18: the spread between trainings)
     **{name: Run("tdp", TDP_RECIPE, seed=seed) for seed, name in SEED_REPLICAS.items()},
     # the previous default, the commanded squeeze hidden as well (three trainings; README, tactile step 27)
     "tdp_squeeze_hidden": Run("tdp", SQUEEZE_HIDDEN),
@@ -292,17 +309,12 @@ RUNS = {
     **{
         name: Run("tdp", TDP_RECIPE, dataset="dagger", seed=seed) for seed, name in DAGGER_SQUEEZE_SEEN_REPLICAS.items()
     },
-    # `tdp`'s recipe on the DAgger data whose driven episodes ran under the pull (three trainings)
-    "tdp_dagger_pull": Run("tdp", TDP_RECIPE, dataset="dagger_pull"),
-    **{name: Run("tdp", TDP_RECIPE, dataset="dagger_pull", seed=seed) for seed, name in DAGGER_PULL_REPLICAS.items()},
-    # ... and on a third of those driven episodes (three trainings)
+    # `tdp`'s recipe on a third of the driven episodes (three trainings)
     "tdp_dagger_pull100": Run("tdp", TDP_RECIPE, dataset="dagger_pull100"),
     **{
         name: Run("tdp", TDP_RECIPE, dataset="dagger_pull100", seed=seed)
         for seed, name in DAGGER_PULL100_REPLICAS.items()
     },
-    # ... and blind, on the same aggregate: what touch is worth to the recipe of step 30
-    "tdp_dagger_pull_no_tactile": Run("tdp", [*TDP_RECIPE, *BLIND], dataset="dagger_pull"),
     # stronger tube contraction: a streamed error shrinks by 1 - k/15 a tick (k = 5: 0.67, 10: 0.33)
     "tdp_k10": Run("tdp", [*TDP_BEST, *NO_COPYCAT, "--policy.k=10"]),
     # wider training tubes: σ(τ) = σ0 e^{-kτ} is 0.008 by mid-chunk at σ0 = 0.1, so a streamed action that strays
@@ -344,24 +356,33 @@ def training_variants(suffix: str, trainings: list[str] = TDP_TRAININGS) -> dict
     return {name: f"{name}_{suffix}" for name in trainings}
 
 
-# The default since step 21 (chosen on validation seeds): `tdp`, its blind twin, its paper-init twin and its seed
-# replicas execute the squeeze rate with the deadband; `tdp_no_deadband` is `tdp`'s checkpoint without it, the base
-# every earlier lever (step 15 and later) was measured against.
+# The default since step 21 (chosen on validation seeds): every TDP of today's recipes executes the squeeze rate with
+# the deadband; `tdp_no_dagger_no_deadband` is the driver's checkpoint without it, the base every earlier lever
+# (step 15 and later) was measured against.
 HOLD = deadband(DEADBAND)
-NO_DEADBAND_RUNS = training_variants("no_deadband")
+NO_DEADBAND_RUNS = training_variants("no_deadband", NO_DAGGER_TRAININGS)
 SQUEEZE_HIDDEN_NO_DEADBAND_RUNS = training_variants("no_deadband", SQUEEZE_HIDDEN_TRAININGS)
-WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}")
-# A warm start re-noised less than 0.25 (README, tactile step 30: in-process, DAgger's clean crushes start at a chunk
-# boundary whose fresh hand height jumps by 4-14 mm), on `tdp`'s and DAgger's trainings, paired within each
+WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}", NO_DAGGER_TRAININGS)
+# The default's warm start: re-noised to 0.1 instead of 0.25 (README, tactile step 30: in-process, DAgger's clean
+# crushes start at a chunk boundary whose fresh hand height jumps by 4-14 mm; chosen on validation seeds, paired
+# within each training); `_strength0.25` is the default's trainings at 0.25, `tdp_no_dagger_strength0.1` the
+# driver's at 0.1
 LOW_STRENGTH = 0.1
-TDP_LOW_STRENGTH_RUNS = training_variants(f"strength{LOW_STRENGTH}")
-DAGGER_PULL_LOW_STRENGTH_RUNS = training_variants(f"strength{LOW_STRENGTH}", DAGGER_PULL_TRAININGS)
+LOW_WARM_START = warm_start(LOW_STRENGTH)
+TDP_LOW_STRENGTH_RUNS = training_variants(f"strength{LOW_STRENGTH}", NO_DAGGER_TRAININGS)
+TDP_STRENGTH_025_RUNS = training_variants("strength0.25")
 # DAgger's trainings creep on held squeezes by rates of 0.02-0.05, open loop (README, tactile step 30)
-DAGGER_PULL_WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}", DAGGER_PULL_TRAININGS)
+DAGGER_PULL_WIDER_DEADBAND_RUNS = {
+    name: f"{variant}_deadband{WIDER_DEADBAND}" for name, variant in TDP_STRENGTH_025_RUNS.items()
+}
 DAGGER_PULL100_WIDER_DEADBAND_RUNS = training_variants(f"deadband{WIDER_DEADBAND}", DAGGER_PULL100_TRAININGS)
 VARIANTS = {
-    "tdp": Variant("tdp", WARM_START, postprocessor_overrides=HOLD),
-    "tdp_no_tactile": Variant("tdp_no_tactile", WARM_START, postprocessor_overrides=HOLD),
+    **{name: Variant(name, LOW_WARM_START, postprocessor_overrides=HOLD) for name in TDP_TRAININGS},
+    "tdp_no_tactile": Variant("tdp_no_tactile", LOW_WARM_START, postprocessor_overrides=HOLD),
+    "tdp_ddim2": Variant("tdp", postprocessor_overrides=HOLD),  # the paper's init: DDIM-2 from noise at each boundary
+    **{name: Variant(run, WARM_START, postprocessor_overrides=HOLD) for run, name in TDP_STRENGTH_025_RUNS.items()},
+    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in NO_DAGGER_TRAININGS},
+    "tdp_no_dagger_no_tactile": Variant("tdp_no_dagger_no_tactile", WARM_START, postprocessor_overrides=HOLD),
     "tdp_recovery": Variant("tdp_recovery", WARM_START),
     "tdp_recovery_hand": Variant("tdp_recovery_hand", WARM_START),
     "tdp_no_hand_motion": Variant("tdp_no_hand_motion", WARM_START),
@@ -371,7 +392,6 @@ VARIANTS = {
     "tdp_past_success": Variant("tdp_past_success", WARM_START),
     "tdp_easing": Variant("tdp_easing", WARM_START),
     "tdp_easing0.002": Variant("tdp_easing0.002", WARM_START),
-    **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SEED_REPLICAS.values()},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in DEMOS600_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in SLIP_LOG_TRAININGS},
     **{name: Variant(name, WARM_START, postprocessor_overrides=HOLD) for name in STEADY_CLOSE_TRAININGS},
@@ -381,7 +401,6 @@ VARIANTS = {
         for name in (
             *DAGGER_SQUEEZE_SEEN_TRAININGS,
             *SQUEEZE_HIDDEN_TRAININGS,
-            *DAGGER_PULL_TRAININGS,
             *DAGGER_PULL100_TRAININGS,
         )
     },
@@ -393,14 +412,7 @@ VARIANTS = {
         for runs in (WIDER_DEADBAND_RUNS, DAGGER_PULL_WIDER_DEADBAND_RUNS, DAGGER_PULL100_WIDER_DEADBAND_RUNS)
         for run, name in runs.items()
     },
-    **{
-        name: Variant(run, warm_start(LOW_STRENGTH), postprocessor_overrides=HOLD)
-        for runs in (TDP_LOW_STRENGTH_RUNS, DAGGER_PULL_LOW_STRENGTH_RUNS)
-        for run, name in runs.items()
-    },
-    f"tdp_dagger_pull_no_tactile_strength{LOW_STRENGTH}": Variant(
-        "tdp_dagger_pull_no_tactile", warm_start(LOW_STRENGTH), postprocessor_overrides=HOLD
-    ),
+    **{name: Variant(run, LOW_WARM_START, postprocessor_overrides=HOLD) for run, name in TDP_LOW_STRENGTH_RUNS.items()},
     # the warm start's re-noised action denoised in another number of steps than the default 2 (validation): 1 step is
     # its x0 prediction from t = 24; 3 and 4 steps denoise [24, 16, 7] and [24, 18, 11, 5] instead of [24, 11]
     **{
@@ -418,18 +430,18 @@ VARIANTS = {
     },
     **{
         f"{name}_n{n}": Variant(name, [*WARM_START, f"--policy.n_action_steps={n}"], postprocessor_overrides=HOLD)
-        for name in TDP_TRAININGS
+        for name in NO_DAGGER_TRAININGS
         for n in LONGER_CHUNKS
     },
     "tdp_k10": Variant("tdp_k10", WARM_START),
     **{f"tdp_sigma{s}": Variant(f"tdp_sigma{s}", WARM_START) for s in SIGMA0S},
     **{f"tdp_sigma{s}_stream_only": Variant(f"tdp_sigma{s}", ["--policy.inference_mode=stream_only"]) for s in SIGMA0S},
     "tdp_sigma0.3_ddim2": Variant("tdp_sigma0.3"),
-    # other boundary inits for the same checkpoint (validation): less or more re-noising than 0.25
-    **{f"tdp_ws{s}": Variant("tdp", warm_start(s)) for s in (0.05, 0.1, 0.35, 0.5)},
+    # other boundary inits for the driver's checkpoint (validation): less or more re-noising than 0.25
+    **{f"tdp_no_dagger_ws{s}": Variant(DAGGER_DRIVER, warm_start(s)) for s in (0.05, 0.1, 0.35, 0.5)},
     # ... or more often: a boundary every 4 / 6 ticks instead of 8 (the field is trained on ticks 1-8 of a chunk)
-    "tdp_n4": Variant("tdp", [*WARM_START, "--policy.n_action_steps=4"]),
-    "tdp_n6": Variant("tdp", [*WARM_START, "--policy.n_action_steps=6"]),
+    "tdp_no_dagger_n4": Variant(DAGGER_DRIVER, [*WARM_START, "--policy.n_action_steps=4"]),
+    "tdp_no_dagger_n6": Variant(DAGGER_DRIVER, [*WARM_START, "--policy.n_action_steps=6"]),
     "tdp_hand_motion_no_tactile": Variant("tdp_hand_motion_no_tactile", WARM_START),
     "tdp_hand_motion_ddim2": Variant("tdp_hand_motion"),
     # its boundary inits, chosen on validation seeds
@@ -437,12 +449,13 @@ VARIANTS = {
     "tdp_no_hand_motion_ws0.5": Variant("tdp_no_hand_motion", warm_start(0.5)),
     "tdp_no_hand_motion_ddim10": Variant("tdp_no_hand_motion", ["--policy.num_inference_steps=10"]),
     "tdp_no_hand_motion_stream_only": Variant("tdp_no_hand_motion", ["--policy.inference_mode=stream_only"]),
-    "tdp_ddim2": Variant("tdp", postprocessor_overrides=HOLD),  # the paper's init: DDIM-2 from noise at each boundary
-    "tdp_no_tactile_ddim2": Variant("tdp_no_tactile"),
+    "tdp_no_dagger_no_tactile_ddim2": Variant("tdp_no_dagger_no_tactile"),
     "diffusion_tactile": Variant("diffusion_tactile", DP_DDIM10, TOUCH_AS_ENV),
     "diffusion": Variant("diffusion", DP_DDIM10),
-    "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
-    "tdp_stream_only": Variant("tdp", ["--policy.inference_mode=stream_only"]),
+    "diffusion_tactile_no_dagger": Variant("diffusion_tactile_no_dagger", DP_DDIM10, TOUCH_AS_ENV),
+    "diffusion_no_dagger": Variant("diffusion_no_dagger", DP_DDIM10),
+    "tdp_no_dagger_ddim10": Variant(DAGGER_DRIVER, ["--policy.num_inference_steps=10"]),
+    "tdp_no_dagger_stream_only": Variant(DAGGER_DRIVER, ["--policy.inference_mode=stream_only"]),
     "tdp_squeeze_hidden_stream_only": Variant("tdp_squeeze_hidden", ["--policy.inference_mode=stream_only"]),
     "tdp_mlp": Variant("tdp_mlp"),
     "tdp_conv": Variant("tdp_conv"),
@@ -459,40 +472,50 @@ STEP_15_PAIRS = [
     ("tdp_sigma0.3_stream_only", "tdp_squeeze_hidden_stream_only"),
     *[(f"tdp_sigma{s}_stream_only", SQUEEZE_HIDDEN_BASE) for s in SIGMA0S],
     ("tdp_sigma0.3_ddim2", SQUEEZE_HIDDEN_BASE),
-    *[(f"tdp_ws{s}", "tdp_no_deadband") for s in (0.1, 0.05, 0.35, 0.5)],
-    ("tdp_n4", "tdp_no_deadband"),
-    ("tdp_n6", "tdp_no_deadband"),
-    ("tdp_stream_only", "tdp_no_deadband"),
+    *[(f"tdp_no_dagger_ws{s}", "tdp_no_dagger_no_deadband") for s in (0.1, 0.05, 0.35, 0.5)],
+    ("tdp_no_dagger_n4", "tdp_no_dagger_no_deadband"),
+    ("tdp_no_dagger_n6", "tdp_no_dagger_no_deadband"),
+    ("tdp_no_dagger_stream_only", "tdp_no_dagger_no_deadband"),
     ("tdp_past_success", SQUEEZE_HIDDEN_BASE),
     ("tdp_easing", SQUEEZE_HIDDEN_BASE),
     ("tdp_easing0.002", SQUEEZE_HIDDEN_BASE),
     ("tdp_easing0.002", "tdp_easing"),
-    *[(name, "tdp_no_deadband") for name in list(NO_DEADBAND_RUNS.values())[1:]],
+    *[(name, "tdp_no_dagger_no_deadband") for name in list(NO_DEADBAND_RUNS.values())[1:]],
     ("tdp_rate_log", SQUEEZE_HIDDEN_BASE),
 ]
 COMPARISONS = [
-    # the default against its blind twin, its paper init and LeRobot's DP (all with the deadband where TDP);
-    # training-side levers against the checkpoint without it (their base when they were measured)
-    ("tdp", "tdp_no_tactile", "clean"),
-    ("tdp_no_deadband", "tdp_expert_v0", "clean"),
-    ("tdp_no_deadband", "tdp_expert_v0", "disturbed"),
-    ("tdp", "tdp_ddim2", "clean"),
+    # the default against its blind twin, its paper init, its recipe without DAgger and LeRobot's DP on the same
+    # aggregate, given touch and blind (all with the deadband where TDP); each DP on the aggregate against the same
+    # DP on the demonstrations alone
+    *[
+        (a, b, condition)
+        for a, b in (
+            ("tdp", "tdp_no_tactile"),
+            ("tdp", "tdp_ddim2"),
+            ("tdp", "tdp_no_dagger"),
+            ("tdp", "diffusion_tactile"),
+            ("tdp", "diffusion"),
+            ("diffusion_tactile", "diffusion"),
+            ("tdp", "diffusion_tactile_no_dagger"),
+            ("diffusion_tactile", "diffusion_tactile_no_dagger"),
+            ("diffusion", "diffusion_no_dagger"),
+            ("tdp_no_dagger", "tdp_no_dagger_no_tactile"),
+            ("tdp_no_dagger", "diffusion_tactile_no_dagger"),
+            ("diffusion_tactile_no_dagger", "diffusion_no_dagger"),
+        )
+        for condition in ("clean", "disturbed")
+    ],
+    # training-side levers against the checkpoint without the deadband (their base when they were measured)
+    ("tdp_no_dagger_no_deadband", "tdp_expert_v0", "clean"),
+    ("tdp_no_dagger_no_deadband", "tdp_expert_v0", "disturbed"),
     *[(a, b, condition) for a, b in STEP_15_PAIRS for condition in ("clean", "disturbed")],
-    ("tdp", "tdp_ddim2", "disturbed"),
-    ("tdp", "tdp_no_tactile", "disturbed"),
-    ("tdp", "diffusion_tactile", "clean"),
-    ("tdp", "diffusion_tactile", "disturbed"),
-    ("diffusion_tactile", "diffusion", "clean"),
-    ("diffusion_tactile", "diffusion", "disturbed"),
-    ("tdp", "diffusion", "clean"),
-    ("tdp", "diffusion", "disturbed"),
     ("tdp_conv", "tdp_mlp", "clean"),
     ("tdp_pca", "tdp_mlp", "clean"),
     ("tdp_hand_motion", "tdp_linear_state_force", "clean"),
-    ("tdp_no_deadband", "tdp_hand_motion", "clean"),
-    ("tdp_no_deadband", "tdp_hand_motion", "disturbed"),
-    ("tdp_no_deadband", "tdp_no_hand_motion", "clean"),
-    ("tdp_no_deadband", "tdp_no_hand_motion", "disturbed"),
+    ("tdp_no_dagger_no_deadband", "tdp_hand_motion", "clean"),
+    ("tdp_no_dagger_no_deadband", "tdp_hand_motion", "disturbed"),
+    ("tdp_no_dagger_no_deadband", "tdp_no_hand_motion", "clean"),
+    ("tdp_no_dagger_no_deadband", "tdp_no_hand_motion", "disturbed"),
     ("tdp_no_hand_motion", "tdp_hand_motion", "clean"),
     ("tdp_no_hand_motion", "tdp_hand_motion", "disturbed"),
     ("tdp_recovery", "tdp_hand_motion", "clean"),
@@ -507,20 +530,14 @@ COMPARISONS = [
     ("tdp_dagger", "tdp_squeeze_hidden", "clean"),
     ("tdp_dagger", "tdp_squeeze_hidden", "disturbed"),
     ("tdp_dagger_squeeze_seen", "tdp_dagger", "clean"),
-    ("tdp_dagger_squeeze_seen", "tdp", "clean"),
-    ("tdp_dagger_squeeze_seen", "tdp", "disturbed"),
-    ("tdp", "tdp_squeeze_hidden", "clean"),
-    ("tdp", "tdp_squeeze_hidden", "disturbed"),
-    ("tdp_dagger_pull", "tdp", "clean"),
-    ("tdp_dagger_pull", "tdp", "disturbed"),
-    ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "clean"),
-    ("tdp_dagger_pull", "tdp_dagger_squeeze_seen", "disturbed"),
-    # the recipe that meets the crush goal in both conditions (README, tactile step 30), seed-1000 training
-    *[
-        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", base, condition)
-        for base in ("tdp", "diffusion_tactile", f"tdp_dagger_pull_no_tactile_strength{LOW_STRENGTH}")
-        for condition in ("clean", "disturbed")
-    ],
+    ("tdp_dagger_squeeze_seen", "tdp_no_dagger", "clean"),
+    ("tdp_dagger_squeeze_seen", "tdp_no_dagger", "disturbed"),
+    ("tdp_no_dagger", "tdp_squeeze_hidden", "clean"),
+    ("tdp_no_dagger", "tdp_squeeze_hidden", "disturbed"),
+    ("tdp_strength0.25", "tdp_no_dagger", "clean"),
+    ("tdp_strength0.25", "tdp_no_dagger", "disturbed"),
+    ("tdp_strength0.25", "tdp_dagger_squeeze_seen", "clean"),
+    ("tdp_strength0.25", "tdp_dagger_squeeze_seen", "disturbed"),
 ]
 
 
@@ -564,11 +581,12 @@ SPEC = BenchmarkSpec(
     dataset_repo_id="local/tactile_grasp_state",
     runs=RUNS,
     variants=VARIANTS,
-    default_variants=["tdp", "tdp_no_deadband", "tdp_no_tactile", "tdp_ddim2", "diffusion_tactile", "diffusion"],
+    default_variants=["tdp", "tdp_no_tactile", "tdp_ddim2", "tdp_no_dagger", "diffusion_tactile", "diffusion"],
     conditions=conditions,
     tiers=TIERS,
     comparisons=COMPARISONS,
-    derived_datasets={"touch_as_env_state": touch_as_env_state},
+    derived_datasets={"touch_as_env_state": touch_as_env_state, "dagger_pull_touch_as_env_state": touch_as_env_state},
+    derived_from={"dagger_pull_touch_as_env_state": "dagger_pull"},
     extra_collections={
         "recovery_squeeze": RECOVERY_SQUEEZE,
         "recovery_hand_squeeze": RECOVERY_HAND_SQUEEZE,
@@ -583,12 +601,19 @@ SPEC = BenchmarkSpec(
         "dagger_pull": dagger_under_pull_collection,
         "dagger_pull100": fewer_dagger_under_pull_collection,
     },
+    collection_drivers=dict.fromkeys(("dagger", "dagger_pull", "dagger_pull100"), DAGGER_DRIVER),
     train_common=matched_train_args,
     replicas={
         "tdp": TDP_TRAININGS,
         # the same trainings as "tdp", in the same order
-        "tdp_no_deadband": list(NO_DEADBAND_RUNS.values()),
-        f"tdp_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
+        "tdp_strength0.25": list(TDP_STRENGTH_025_RUNS.values()),
+        f"tdp_strength0.25_deadband{WIDER_DEADBAND}": list(DAGGER_PULL_WIDER_DEADBAND_RUNS.values()),
+        DAGGER_DRIVER: NO_DAGGER_TRAININGS,
+        # the same trainings as DAGGER_DRIVER, in the same order
+        "tdp_no_dagger_no_deadband": list(NO_DEADBAND_RUNS.values()),
+        f"tdp_no_dagger_deadband{WIDER_DEADBAND}": list(WIDER_DEADBAND_RUNS.values()),
+        f"tdp_no_dagger_strength{LOW_STRENGTH}": list(TDP_LOW_STRENGTH_RUNS.values()),
+        **{f"tdp_no_dagger_n{n}": [f"{name}_n{n}" for name in NO_DAGGER_TRAININGS] for n in LONGER_CHUNKS},
         "tdp_rate_log": ["tdp_rate_log", *RATE_LOG_REPLICAS.values()],
         "tdp_demos600": DEMOS600_TRAININGS,
         "tdp_slip_log": SLIP_LOG_TRAININGS,
@@ -596,18 +621,16 @@ SPEC = BenchmarkSpec(
         "tdp_dagger": DAGGER_TRAININGS,
         "tdp_squeeze_hidden": SQUEEZE_HIDDEN_TRAININGS,
         "tdp_dagger_squeeze_seen": DAGGER_SQUEEZE_SEEN_TRAININGS,
-        "tdp_dagger_pull": DAGGER_PULL_TRAININGS,
         "tdp_dagger_pull100": DAGGER_PULL100_TRAININGS,
         "tdp_squeeze_hidden_no_deadband": list(SQUEEZE_HIDDEN_NO_DEADBAND_RUNS.values()),
-        f"tdp_dagger_pull_deadband{WIDER_DEADBAND}": list(DAGGER_PULL_WIDER_DEADBAND_RUNS.values()),
         f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}": list(DAGGER_PULL100_WIDER_DEADBAND_RUNS.values()),
-        f"tdp_strength{LOW_STRENGTH}": list(TDP_LOW_STRENGTH_RUNS.values()),
-        f"tdp_dagger_pull_strength{LOW_STRENGTH}": list(DAGGER_PULL_LOW_STRENGTH_RUNS.values()),
         **{f"tdp_demos600_steps{n}": [f"{name}_steps{n}" for name in DEMOS600_TRAININGS] for n in WARM_START_STEPS},
         **{f"tdp_demos600_ws{w}": [f"{name}_ws{w}" for name in DEMOS600_TRAININGS] for w in WARM_START_NEAR},
-        **{f"tdp_n{n}": [f"{name}_n{n}" for name in TDP_TRAININGS] for n in LONGER_CHUNKS},
     },
     replica_comparisons=[
+        # the default against its recipe without DAgger (the step-30 claim), at either's warm start
+        ("tdp", DAGGER_DRIVER),
+        ("tdp", f"tdp_no_dagger_strength{LOW_STRENGTH}"),
         # the recipes of steps 19-26 against the default of their time, the squeeze hidden
         ("tdp_rate_log", "tdp_squeeze_hidden_no_deadband"),
         ("tdp_demos600", "tdp_squeeze_hidden"),
@@ -615,28 +638,26 @@ SPEC = BenchmarkSpec(
         ("tdp_steady_close", "tdp_squeeze_hidden"),
         ("tdp_dagger", "tdp_squeeze_hidden"),
         ("tdp_dagger", "tdp_demos600"),
-        ("tdp", "tdp_squeeze_hidden"),
-        ("tdp_dagger_squeeze_seen", "tdp"),
-        ("tdp_dagger_pull", "tdp"),
-        ("tdp_dagger_pull", "tdp_dagger_squeeze_seen"),
-        ("tdp_dagger_pull100", "tdp"),
-        ("tdp_dagger_pull100", "tdp_dagger_pull"),
-        (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp"),
-        (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp"),
-        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", "tdp"),
-        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", f"tdp_strength{LOW_STRENGTH}"),
+        (DAGGER_DRIVER, "tdp_squeeze_hidden"),
+        ("tdp_dagger_squeeze_seen", DAGGER_DRIVER),
+        ("tdp_strength0.25", DAGGER_DRIVER),
+        ("tdp_strength0.25", "tdp_dagger_squeeze_seen"),
+        ("tdp_dagger_pull100", DAGGER_DRIVER),
+        ("tdp_dagger_pull100", "tdp_strength0.25"),
+        (f"tdp_strength0.25_deadband{WIDER_DEADBAND}", DAGGER_DRIVER),
+        (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", DAGGER_DRIVER),
     ],
     option_comparisons=[
-        ("tdp", "tdp_no_deadband"),
-        (f"tdp_deadband{WIDER_DEADBAND}", "tdp_no_deadband"),
-        (f"tdp_deadband{WIDER_DEADBAND}", "tdp"),
-        (f"tdp_dagger_pull_deadband{WIDER_DEADBAND}", "tdp_dagger_pull"),
+        ("tdp", "tdp_strength0.25"),
+        (DAGGER_DRIVER, "tdp_no_dagger_no_deadband"),
+        (f"tdp_no_dagger_deadband{WIDER_DEADBAND}", "tdp_no_dagger_no_deadband"),
+        (f"tdp_no_dagger_deadband{WIDER_DEADBAND}", DAGGER_DRIVER),
+        (f"tdp_strength0.25_deadband{WIDER_DEADBAND}", "tdp_strength0.25"),
         (f"tdp_dagger_pull100_deadband{WIDER_DEADBAND}", "tdp_dagger_pull100"),
-        (f"tdp_strength{LOW_STRENGTH}", "tdp"),
-        (f"tdp_dagger_pull_strength{LOW_STRENGTH}", "tdp_dagger_pull"),
+        (f"tdp_no_dagger_strength{LOW_STRENGTH}", DAGGER_DRIVER),
         *[(f"tdp_demos600_steps{n}", "tdp_demos600") for n in WARM_START_STEPS],
         *[(f"tdp_demos600_ws{w}", "tdp_demos600") for w in WARM_START_NEAR],
-        *[(f"tdp_n{n}", "tdp") for n in LONGER_CHUNKS],
+        *[(f"tdp_no_dagger_n{n}", DAGGER_DRIVER) for n in LONGER_CHUNKS],
     ],
     episode_metrics=crushed_episodes,
     description=__doc__,

@@ -14,7 +14,10 @@ at which budget (``Tier``); ``main(spec)`` does the rest through the real CLIs:
 
 Seeds: ``--seeds=evaluation`` (100000+, for claims) or ``--seeds=validation`` (50000+, to choose options on).
 Children run with ``OMP_NUM_THREADS=1``: on 2 cores, one compute thread per process and two data-loading
-workers trained 2.1× faster than LeRobot's default threading (measured on the tactile data).
+workers trained 2.1× faster than LeRobot's default threading (measured on the tactile data). So one training
+leaves the other core idle: ``--jobs=N`` runs up to N collections, trainings and evaluations at once, each as
+soon as what it needs is there (a run's dataset, a DAgger collection's driving checkpoint, an evaluation's
+weights); the latencies are measured afterwards, alone. The scores do not depend on ``--jobs``.
 """
 
 from __future__ import annotations
@@ -27,8 +30,10 @@ import re
 import shlex
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable, Collection
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -124,12 +129,15 @@ class BenchmarkSpec:
     tiers: dict[str, Tier]
     comparisons: list[tuple[str, str, str]] = field(default_factory=list)
     derived_datasets: dict[str, Callable[[Path, Path], None]] = field(default_factory=dict)  # name → (src, dst)
+    derived_from: dict[str, str] = field(default_factory=dict)  # derived name → its source dataset (default demos)
     # Further collections from seed 0, each with its own extra lerobot-tdp-collect flags (e.g. recovery
     # perturbations; ``--num_episodes=N`` for more seeds than the tier's): name → flags. Collected into
     # <work>/data_<name> when a chosen run needs it.
-    # A callable instead of flags takes the work dir and returns them (a collection that needs an earlier run's
-    # output, e.g. a DAgger collection driven by a trained checkpoint), raising if that output is not there yet.
-    extra_collections: dict[str, list[str] | Callable[[Path], list[str]]] = field(default_factory=dict)
+    # A callable instead of flags takes the work dir and the tier and returns them (a collection that needs an
+    # earlier run's output, e.g. a DAgger collection driven by a trained checkpoint), raising if that output is not
+    # there yet; ``collection_drivers`` names that run, which is then trained first.
+    extra_collections: dict[str, list[str] | Callable[[Path, Tier], list[str]]] = field(default_factory=dict)
+    collection_drivers: dict[str, str] = field(default_factory=dict)  # collection → the run whose checkpoint drives it
     # Extra per-episode outcomes read from an evaluation's recording (recordings dir, first seed, episodes, the
     # condition's env flags) → {metric: [value per episode]}; each metric's mean (in %) joins the scores as
     # "pc_<metric>".
@@ -429,19 +437,19 @@ def collection_summary(collect_args: list[str], collection: dict) -> dict:
     }
 
 
-def extra_collection_flags(spec: BenchmarkSpec, name: str, work: Path) -> list[str]:
-    """The flags of the extra collection ``name`` (a callable's, for this work dir)."""
+def extra_collection_flags(spec: BenchmarkSpec, name: str, work: Path, tier: Tier) -> list[str]:
+    """The flags of the extra collection ``name`` (a callable's, for this work dir and tier)."""
     flags = spec.extra_collections[name]
-    return list(flags(work) if callable(flags) else flags)
+    return list(flags(work, tier) if callable(flags) else flags)
 
 
-def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, Path]) -> dict:
+def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, Path], tier: Tier) -> dict:
     """The demonstrations' summary, plus each extra collection a chosen run trained on."""
     summary = collection_summary(spec.collect_args, collection)
     work = datasets["demos"].parent
     extra = {
         name: collection_summary(
-            [*spec.collect_args, *extra_collection_flags(spec, name, work)],
+            [*spec.collect_args, *extra_collection_flags(spec, name, work, tier)],
             json.loads((datasets[name] / "meta" / "collection.json").read_text()),
         )
         for name in spec.extra_collections
@@ -450,26 +458,137 @@ def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, P
     return {**summary, "extra_collections": extra} if extra else summary
 
 
-def prepare_datasets(spec: BenchmarkSpec, tier: Tier, work: Path, variants: list[str]) -> tuple[dict, dict[str, Path]]:
-    """Collect (or reuse) the demonstrations and every dataset the chosen variants' runs train on; return the
-    demonstrations' collection record and the datasets by name ("demos" + derived / extra ones)."""
+class TaskGraph:
+    """Named tasks with dependencies, run on ``jobs`` slots (one CPU core each: every child runs one compute
+    thread). A task waits for what it depends on without holding a slot, so nothing deadlocks; nothing starts
+    before ``start()``, and after ``cancel()`` the tasks not started yet never run. ``add`` of a name already
+    there returns the task already there (a DAgger driver is one training, however many collections need it)."""
+
+    def __init__(self, jobs: int):
+        if jobs < 1:
+            raise ValueError(f"jobs must be at least 1, got {jobs}")
+        self._slots = threading.Semaphore(jobs)
+        self._started, self._cancelled = threading.Event(), False
+        self._pool = ThreadPoolExecutor(max_workers=512, thread_name_prefix="benchmark")
+        self._tasks: dict[str, Future] = {}
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._tasks
+
+    def add(self, name: str, fn: Callable[[], object], deps: Collection[str] = ()) -> Future:
+        if name not in self._tasks:
+            waits = [self._tasks[d] for d in deps]  # a dependency must be added first: no cycles, no typos
+            self._tasks[name] = self._pool.submit(self._run, fn, waits)
+        return self._tasks[name]
+
+    def _run(self, fn: Callable[[], object], waits: list[Future]):
+        self._started.wait()
+        for dep in waits:
+            dep.result()  # a failed dependency fails this task with the same error
+        if self._cancelled:
+            raise RuntimeError("cancelled before it started")
+        with self._slots:
+            return fn()
+
+    def start(self) -> None:
+        self._started.set()
+
+    def cancel(self) -> None:
+        self._cancelled = True
+        self._started.set()
+        self._pool.shutdown(wait=True)
+
+    def result(self, name: str):
+        return self._tasks[name].result()
+
+    def wait(self) -> None:
+        """Start, wait for every task, then raise the first failure (the others finished or failed on their own)."""
+        self.start()
+        self._pool.shutdown(wait=True)
+        for task in self._tasks.values():
+            task.result()
+
+
+def needed_datasets(spec: BenchmarkSpec, variants: list[str]) -> list[str]:
+    """Every dataset the chosen variants' runs train on, with what those depend on (a derived dataset's source, a
+    driven collection's driver's dataset), each after its dependencies."""
+    order: list[str] = []
+
+    def visit(name: str) -> None:
+        if name in order or name == "demos":
+            return
+        if name in spec.derived_datasets:
+            visit(spec.derived_from.get(name, "demos"))
+        elif name in spec.collection_drivers:
+            visit(spec.runs[spec.collection_drivers[name]].dataset)
+        elif name not in spec.extra_collections:
+            raise ValueError(f"run dataset {name!r} is neither 'demos', a derived dataset nor an extra collection.")
+        order.append(name)
+
+    for v in variants:
+        visit(spec.runs[spec.variants[v].run].dataset)
+    return order
+
+
+def schedule_training(graph: TaskGraph, spec: BenchmarkSpec, name: str, tier: Tier, work: Path) -> str:
+    """Add run ``name``'s training to ``graph`` after its dataset (a dataset made outside the graph, as the tests
+    do, counts as there); return the task's name."""
+    dataset = spec.runs[name].dataset
+    data = work / ("data" if dataset == "demos" else f"data_{dataset}")
+    deps = [d for d in (f"data:{dataset}",) if d in graph]
+
+    def run() -> dict:
+        trained = train(spec, name, tier, data, work)
+        print(f"[{time.strftime('%H:%M:%S')}] trained {name}: {trained['samples_per_s']:.0f} samples/s", flush=True)
+        return trained
+
+    graph.add(f"train:{name}", run, deps)
+    return f"train:{name}"
+
+
+def prepare_datasets(
+    spec: BenchmarkSpec, tier: Tier, work: Path, variants: list[str], graph: TaskGraph | None = None
+) -> tuple[dict, dict[str, Path]]:
+    """Collect (or reuse) the demonstrations now, then every dataset the chosen variants' runs train on (a driven
+    collection after its driver's training): as tasks of ``graph``, or, without one, here and now, one after the
+    other. Return the demonstrations' collection record and the datasets' folders by name ("demos" + the rest)."""
     data = work / "data"
     collect(spec.collect_args, tier, data, work / "collect.log")
     collection = json.loads((data / "meta" / "collection.json").read_text())
-    needed = {spec.runs[spec.variants[v].run].dataset for v in variants}
+    here = graph is None
+    graph = TaskGraph(1) if here else graph
     datasets = {"demos": data}
-    for name in sorted(needed - {"demos"}):
-        target = work / f"data_{name}"
-        if name in spec.extra_collections:
-            flags = extra_collection_flags(spec, name, work)
-            collect([*spec.collect_args, *flags], tier, target, work / f"collect_{name}.log")
-        elif name in spec.derived_datasets:
-            if not (target / "meta" / "info.json").exists():
-                spec.derived_datasets[name](data, target)
+    for name in needed_datasets(spec, variants):
+        target = datasets[name] = work / f"data_{name}"
+        if name in spec.derived_datasets:
+            source = spec.derived_from.get(name, "demos")
+            deps = [f"data:{source}"] if source != "demos" else []
+            make = _derive(spec.derived_datasets[name], datasets[source], target)
         else:
-            raise ValueError(f"run dataset {name!r} is neither 'demos', a derived dataset nor an extra collection.")
-        datasets[name] = target
+            driver = spec.collection_drivers.get(name)
+            deps = [schedule_training(graph, spec, driver, tier, work)] if driver else []
+            make = _collect_extra(spec, name, tier, target, work)
+        graph.add(f"data:{name}", make, deps)
+    if here:
+        graph.wait()
     return collection, datasets
+
+
+def _derive(derive: Callable[[Path, Path], None], source: Path, target: Path) -> Callable[[], None]:
+    def make() -> None:
+        if not (target / "meta" / "info.json").exists():
+            derive(source, target)
+
+    return make
+
+
+def _collect_extra(spec: BenchmarkSpec, name: str, tier: Tier, target: Path, work: Path) -> Callable[[], None]:
+    def make() -> None:
+        flags = extra_collection_flags(spec, name, work, tier)
+        collect([*spec.collect_args, *flags], tier, target, work / f"collect_{name}.log")
+        print(f"[{time.strftime('%H:%M:%S')}] collected {name}", flush=True)
+
+    return make
 
 
 def run_benchmark(
@@ -481,29 +600,42 @@ def run_benchmark(
     seeds: str = "evaluation",
     compare_with: Path | None = None,
     curves_wanted: bool | Collection[str] = True,
+    jobs: int = 1,
 ) -> dict:
-    """Collect, train, evaluate and write ``results_path``. ``curves_wanted``: evaluate the tier's earlier
-    checkpoints for every variant (True), none (False), or the variants named."""
+    """Collect, train, evaluate (up to ``jobs`` at once) and write ``results_path``. ``curves_wanted``: evaluate
+    the tier's earlier checkpoints for every variant (True), none (False), or the variants named."""
     tier = spec.tiers[tier_name]
     seed = SEEDS[seeds]
     started = time.time()
-    collection, datasets = prepare_datasets(spec, tier, work, variants)
-    print(f"[{time.time() - started:6.0f}s] data ready: {collection['attempts']} attempts", flush=True)
-    dataset, budget = dataset_summary(spec, collection, datasets), budget_summary(tier, seed, seeds)
-    check_mergeable(results_path, dataset, budget)  # before hours of training, not after
+    graph = TaskGraph(jobs)
+    collection, datasets = prepare_datasets(spec, tier, work, variants, graph)
+    print(f"[{time.time() - started:6.0f}s] demonstrations ready: {collection['attempts']} attempts", flush=True)
+    budget = budget_summary(tier, seed, seeds)
+    try:  # before hours of training, not after
+        check_mergeable(results_path, dataset_summary(spec, collection, {"demos": datasets["demos"]}, tier), budget)
+    except Exception:
+        graph.cancel()
+        raise
     machine, software = machine_summary(tier), software_versions()
 
-    runs = {}
-    for name in sorted({spec.variants[v].run for v in variants}):
-        runs[name] = train(spec, name, tier, datasets[spec.runs[name].dataset], work)
-        print(
-            f"[{time.time() - started:6.0f}s] trained {name}: {runs[name]['samples_per_s']:.0f} samples/s", flush=True
-        )
-
+    runs = sorted({spec.variants[v].run for v in variants})
+    for name in runs:
+        schedule_training(graph, spec, name, tier, work)
     conditions = spec.conditions(tier)
+    wanted_curves = [v for v in variants if tier.curve_steps and (curves_wanted is True or v in (curves_wanted or ()))]
+    for name in variants:
+        run = spec.variants[name].run
+        steps = [*(tier.curve_steps if name in wanted_curves else ()), tier.steps]
+        for step, (condition, env_args) in ((s, c) for s in steps for c in conditions.items()):
+            episodes = tier.eval_episodes if step == tier.steps else (tier.curve_episodes or tier.eval_episodes)
+            task = _evaluation(spec, graph, name, condition, env_args, tier, step, episodes, seed, work, started)
+            graph.add(f"eval:{name}:{condition}:{step}", task, [f"train:{run}"])
+    graph.wait()
+    trained = {name: graph.result(f"train:{name}") for name in runs}
+
     policies, curves = {}, {}
     for name in variants:
-        variant, run = spec.variants[name], runs[spec.variants[name].run]
+        variant, run = spec.variants[name], trained[spec.variants[name].run]
         final = checkpoint_dir(run["checkpoint_dir"], tier.steps)
         entry = {
             "train_run": variant.run,
@@ -512,43 +644,26 @@ def run_benchmark(
             "eval_overrides": variant.eval_args,
             **({"postprocessor_overrides": variant.postprocessor_overrides} if variant.postprocessor_overrides else {}),
         }
-        for condition, env_args in conditions.items():
-            out = work / "eval" / f"{name}_{condition}_{tier.steps}_s{seed}_n{tier.eval_episodes}"
-            entry[condition] = evaluate(spec, name, condition, env_args, final, tier, tier.eval_episodes, seed, out)
-            print(f"[{time.time() - started:6.0f}s] {name} {condition}: {_brief(entry[condition])}", flush=True)
-        latency_cache = work / "eval" / f"{name}_latency.json"
-        cached = json.loads(latency_cache.read_text()) if latency_cache.exists() else {}
-        if cached.get("eval_args") != variant.eval_args or cached.get("checkpoint") != str(final):
-            cached = {
-                **checkpoint_tick_latency(final, variant.eval_args, tier.latency_ticks),
-                "eval_args": variant.eval_args,
-                "checkpoint": str(final),
-            }
-            latency_cache.write_text(json.dumps(cached))
-        entry["latency_ms"] = {k: v for k, v in cached.items() if k not in ("eval_args", "checkpoint")}
+        for condition in conditions:
+            entry[condition] = graph.result(f"eval:{name}:{condition}:{tier.steps}")
+        entry["latency_ms"] = _latency(work, name, variant, final, tier)  # alone: every other task has finished
         entry["train_samples_per_s"] = run["samples_per_s"]
         entry["train_peak_rss_mb"] = run["peak_rss_mb"]
         entry["train_wall_min"] = run["wall_s"] / 60
         entry["train_weights_sha256"] = run["weights_sha256"]
         entry["machine"], entry["software"] = machine, software
         policies[name] = entry
-        if tier.curve_steps and (curves_wanted is True or (curves_wanted and name in curves_wanted)):
-            curves[name] = []
-            for step in (*tier.curve_steps, tier.steps):
-                point = {"step": step, "train_wall_min": run["checkpoint_wall_min"].get(step)}
-                episodes = tier.eval_episodes if step == tier.steps else (tier.curve_episodes or tier.eval_episodes)
-                for condition, env_args in conditions.items():
-                    if step == tier.steps:
-                        point[condition] = _summary(entry[condition])
-                        continue
-                    out = work / "eval" / f"{name}_{condition}_{step}_s{seed}_n{episodes}"
-                    ckpt = checkpoint_dir(run["checkpoint_dir"], step)
-                    point[condition] = _summary(
-                        evaluate(spec, name, condition, env_args, ckpt, tier, episodes, seed, out)
-                    )
-                curves[name].append(point)
-                print(f"[{time.time() - started:6.0f}s] curve {name} @ {step}", flush=True)
+        if name in wanted_curves:
+            curves[name] = [
+                {
+                    "step": step,
+                    "train_wall_min": run["checkpoint_wall_min"].get(step),
+                    **{c: _summary(graph.result(f"eval:{name}:{c}:{step}")) for c in conditions},
+                }
+                for step in (*tier.curve_steps, tier.steps)
+            ]
 
+    dataset = dataset_summary(spec, collection, datasets, tier)
     results = {
         "command": shlex.join([Path(sys.executable).name, *sys.argv]),
         "machine": machine,
@@ -556,6 +671,7 @@ def run_benchmark(
         "date": time.strftime("%Y-%m-%d"),
         "dataset": dataset,
         "budget": {**budget, "wall_min": (time.time() - started) / 60},
+        "jobs": jobs,  # tasks at once (the wall time's context; no score depends on it)
         "policies": policies,
     }
     if curves:
@@ -572,6 +688,47 @@ def run_benchmark(
     write_results(results, results_path, extra_markdown=extra)
     print("\n" + markdown_table(results) + "\n\n" + extra + f"\n\nwrote {results_path}", flush=True)
     return results
+
+
+def _evaluation(
+    spec: BenchmarkSpec,
+    graph: TaskGraph,
+    name: str,
+    condition: str,
+    env_args: list[str],
+    tier: Tier,
+    step: int,
+    episodes: int,
+    seed: int,
+    work: Path,
+    started: float,
+) -> Callable[[], dict]:
+    """The task that evaluates variant ``name`` at checkpoint ``step`` on ``condition`` (after its training)."""
+
+    def run() -> dict:
+        checkpoint = checkpoint_dir(graph.result(f"train:{spec.variants[name].run}")["checkpoint_dir"], step)
+        out = work / "eval" / f"{name}_{condition}_{step}_s{seed}_n{episodes}"
+        scores = evaluate(spec, name, condition, env_args, checkpoint, tier, episodes, seed, out)
+        at = "" if step == tier.steps else f" @ {step}"
+        print(f"[{time.time() - started:6.0f}s] {name} {condition}{at}: {_brief(scores)}", flush=True)
+        return scores
+
+    return run
+
+
+def _latency(work: Path, name: str, variant: Variant, checkpoint: Path, tier: Tier) -> dict:
+    """Per-tick latency of a variant's checkpoint, measured in this process (cached beside its evaluations)."""
+    cache = work / "eval" / f"{name}_latency.json"
+    cached = json.loads(cache.read_text()) if cache.exists() else {}
+    if cached.get("eval_args") != variant.eval_args or cached.get("checkpoint") != str(checkpoint):
+        cached = {
+            **checkpoint_tick_latency(checkpoint, variant.eval_args, tier.latency_ticks),
+            "eval_args": variant.eval_args,
+            "checkpoint": str(checkpoint),
+        }
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        cache.write_text(json.dumps(cached))
+    return {k: v for k, v in cached.items() if k not in ("eval_args", "checkpoint")}
 
 
 def machine_summary(tier: Tier) -> str:
@@ -742,6 +899,13 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
         default=",".join(spec.default_variants),
         help="comma-separated names from " + ",".join(spec.variants),
     )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="collections, trainings and evaluations at once, each on one core (each child runs one compute "
+        "thread: on 2 cores, --jobs=2 uses both); the latencies are measured afterwards, alone",
+    )
     args = parser.parse_args(argv)
     names = args.policies.split(",")
     unknown = sorted(set(names) - set(spec.variants))
@@ -751,7 +915,9 @@ def main(spec: BenchmarkSpec, argv: list[str] | None = None) -> dict:
     suffix = args.tier if args.seeds == "evaluation" else f"{args.tier}_validation"
     work = args.work_dir or Path("outputs/benchmark") / f"{spec.name}_{args.tier}"
     results = args.results or Path("examples/results") / f"{spec.name}_{suffix}.json"
-    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with, curves)
+    if args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
+    return run_benchmark(spec, args.tier, work, results, names, args.seeds, args.compare_with, curves, args.jobs)
 
 
 def _parse_curves(value: str, policies: list[str], parser: argparse.ArgumentParser) -> bool | list[str]:

@@ -1,12 +1,14 @@
 """Benchmark pieces (metrics, results schema) and a smoke run of examples/benchmark_pusht.py."""
 
 import copy
+import dataclasses
 import importlib.util
 import json
 import math
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -242,16 +244,24 @@ def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_pa
 
     bench = _load_example("benchmark_tactile")
     spec, tier = bench.SPEC, bench.TIERS["cpu"]
-    base = train_args(spec, spec.runs["tdp"], tier, tmp_path, tmp_path)
-    assert "--seed=1000" in base
-    for seed in bench.TRAIN_SEEDS:
-        name = f"tdp_seed{seed}"
-        args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
-        assert [a for a in args if a not in base] == [f"--seed={seed}"]
-        assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants["tdp"].eval_args
-        bare = f"{name}_no_deadband"  # the same checkpoint without the deadband, against tdp's
-        assert (bare, "tdp_no_deadband", "clean") in spec.comparisons
-        assert name in spec.replicas["tdp"] and bare in spec.replicas["tdp_no_deadband"]
+    for recipe, option in (("tdp", "strength0.25"), ("tdp_no_dagger", "no_deadband")):
+        base = train_args(spec, spec.runs[recipe], tier, tmp_path, tmp_path)
+        assert "--seed=1000" in base
+        for seed in bench.TRAIN_SEEDS:
+            name = f"{recipe}_seed{seed}"
+            args = train_args(spec, spec.runs[name], tier, tmp_path, tmp_path)
+            assert [a for a in args if a not in base] == [f"--seed={seed}"]
+            assert len(args) == len(base) and spec.variants[name].eval_args == spec.variants[recipe].eval_args
+            other = f"{name}_{option}"  # the same checkpoint with another inference option
+            assert name in spec.replicas[recipe] and other in spec.replicas[f"{recipe}_{option}"]
+    # the default: the driver's recipe on the DAgger aggregate, its warm start at strength 0.1
+    assert spec.runs["tdp"].train_args == spec.runs["tdp_no_dagger"].train_args
+    assert (spec.runs["tdp"].dataset, spec.runs["tdp_no_dagger"].dataset) == ("dagger_pull", "demos")
+    assert "--policy.warm_start_strength=0.1" in spec.variants["tdp"].eval_args
+    assert "--policy.warm_start_strength=0.25" in spec.variants["tdp_strength0.25"].eval_args
+    # LeRobot's DP trains on the same aggregate, given touch and blind
+    assert spec.runs["diffusion"].dataset == "dagger_pull"
+    assert spec.derived_from[spec.runs["diffusion_tactile"].dataset] == "dagger_pull"
     # a recipe's replicas: the same training flags but the seed, and the same inference options, variant by variant
     for names in spec.replicas.values():
         first = spec.variants[names[0]]
@@ -269,7 +279,7 @@ def test_tactile_seed_replicas_differ_from_tdp_in_the_training_seed_alone(tmp_pa
     for a, b in spec.option_comparisons:
         assert [spec.variants[n].run for n in spec.replicas[a]] == [spec.variants[n].run for n in spec.replicas[b]]
     assert spec.variants["tdp"].postprocessor_overrides["tdp_action_deadband_processor"]["dims"] == [3]
-    assert spec.variants["tdp_no_deadband"].postprocessor_overrides == {}
+    assert spec.variants["tdp_no_dagger_no_deadband"].postprocessor_overrides == {}
 
 
 def test_spread_between_trainings_is_the_mean_and_range_over_the_replicas_present():
@@ -633,12 +643,13 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
         return 0, 0.0
 
     monkeypatch.setattr(benchmark_runner, "run_cli", fake_run_cli)
-    spec = _load_example("benchmark_tactile").SPEC
+    bench = _load_example("benchmark_tactile")
+    spec = bench.SPEC
     tier = spec.tiers["smoke"]
-    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp", "tdp_no_tactile"])
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_no_dagger", "tdp_no_dagger_no_tactile"])
     assert [name for name, _ in collected] == ["data"] and set(datasets) == {"demos"}  # nothing else needed
 
-    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp", "tdp_recovery"])
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_no_dagger", "tdp_recovery"])
     assert datasets["recovery_squeeze"] == tmp_path / "data_recovery_squeeze"
     assert [name for name, _ in collected] == ["data", "data_recovery_squeeze"]  # the demos were reused
     flags = collected[-1][1]
@@ -655,36 +666,106 @@ def test_extra_collections_are_collected_only_for_the_runs_that_train_on_them(tm
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_demos600"])
     assert len(collected) == 3  # reused: the recorded 600 episodes match the count it asks for
 
-    # DAgger's collection is driven by `tdp`'s checkpoint: none yet is an error that says what to run first
-    with pytest.raises(FileNotFoundError, match="run `python examples/benchmark_tactile.py --policies=tdp`"):
-        benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger"])
-    checkpoint = tmp_path / "train" / "tdp" / "checkpoints" / "last" / "pretrained_model"
-    checkpoint.mkdir(parents=True)
-    (checkpoint / "config.json").write_text("{}")
-    (checkpoint / "model.safetensors").write_bytes(b"weights")
-    identity = {"registry_name": "tdp_action_deadband_processor", "config": {"dims": [], "threshold": 0.0}}
-    (checkpoint / "policy_postprocessor.json").write_text(json.dumps({"steps": [identity]}))
+    # DAgger's collection is driven by `tdp_no_dagger`'s checkpoint: none yet is an error that says what to run
+    with pytest.raises(FileNotFoundError, match="run `python examples/benchmark_tactile.py --policies=tdp_no_dagger`"):
+        bench.dagger_collection(tmp_path, tier)
+    # ... so the runner trains the driver first (on the demonstrations), then collects
+    trained = []
+
+    def fake_train(spec, name, tier, data, work):
+        trained.append((name, data.name, [c[0] for c in collected]))
+        checkpoint = work / "train" / name / "checkpoints" / "last" / "pretrained_model"
+        checkpoint.mkdir(parents=True, exist_ok=True)
+        (checkpoint / "config.json").write_text("{}")
+        (checkpoint / "model.safetensors").write_bytes(b"weights")
+        identity = {"registry_name": "tdp_action_deadband_processor", "config": {"dims": [], "threshold": 0.0}}
+        (checkpoint / "policy_postprocessor.json").write_text(json.dumps({"steps": [identity]}))
+        return {"samples_per_s": 1.0}
+
+    monkeypatch.setattr(benchmark_runner, "train", fake_train)
     _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_seed1002"])
+    assert trained == [("tdp_no_dagger", "data", ["data", "data_recovery_squeeze", "data_demos600"])]
     assert collected[-1][0] == "data_dagger" and datasets["dagger"] == tmp_path / "data_dagger"
     driver = tmp_path / "train" / "tdp_dagger_driver"
     flags = collected[-1][1]
-    assert f"--dagger_policy_path={driver}" in flags and "--num_episodes=600" in flags
-    assert "--dagger_episodes=300" in flags
+    driven = tier.episodes  # as many driven episodes as demonstrations (300 at the CPU tier)
+    assert f"--dagger_policy_path={driver}" in flags and f"--num_episodes={2 * driven}" in flags
+    assert f"--dagger_episodes={driven}" in flags
     assert any(f.startswith("--dagger_policy_overrides=") and "warm_start" in f for f in flags)
     (step,) = json.loads((driver / "policy_postprocessor.json").read_text())["steps"]
-    assert step["config"] == {"dims": [3], "threshold": 0.02}  # the deadband `tdp` is evaluated with
+    assert step["config"] == {"dims": [3], "threshold": 0.02}  # the deadband the driver is evaluated with
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger"])
     assert len(collected) == 4  # reused: the same driver weights
-    # the same collection with the policy's episodes under the pull: its own folder, one flag more
-    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_pull_seed1001"])
+    # the default's collection: the policy's episodes under the pull, its own folder, one flag more; DP given touch
+    # trains on a copy of it with the tactile vector as environment state
+    derived = []
+    monkeypatch.setattr(bench, "touch_as_env_state", lambda src, dst: derived.append((src.name, dst.name)))
+    spec = dataclasses.replace(spec, derived_datasets=dict.fromkeys(spec.derived_datasets, bench.touch_as_env_state))
+    _, datasets = benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_seed1001", "diffusion_tactile"])
     assert collected[-1][0] == "data_dagger_pull" and datasets["dagger_pull"] == tmp_path / "data_dagger_pull"
+    assert derived == [("data_dagger_pull", "data_dagger_pull_touch_as_env_state")]
     pull_flags = collected[-1][1]
     assert "--dagger_disturbance=true" in pull_flags and "--dagger_disturbance=true" not in flags
     assert {f for f in flags if f.startswith("--dagger_")} < set(pull_flags)
-    # ... and with a third of the driven episodes after the same 300 demonstrations
+    # ... and with a third of the driven episodes after the same demonstrations
     benchmark_runner.prepare_datasets(spec, tier, tmp_path, ["tdp_dagger_pull100"])
     assert collected[-1][0] == "data_dagger_pull100"
-    assert {"--num_episodes=400", "--dagger_episodes=100", "--dagger_disturbance=true"} < set(collected[-1][1])
+    fewer = max(1, round(tier.episodes / 3))
+    assert {f"--num_episodes={tier.episodes + fewer}", f"--dagger_episodes={fewer}"} < set(collected[-1][1])
+    assert [t[0] for t in trained] == ["tdp_no_dagger"] * 4  # one training per call (the fake does not reuse)
+    cpu = bench.dagger_collection(tmp_path, bench.TIERS["cpu"])
+    assert {"--num_episodes=600", "--dagger_episodes=300"} < set(cpu)
+    assert {"--num_episodes=400", "--dagger_episodes=100"} < set(
+        bench.fewer_dagger_under_pull_collection(tmp_path, bench.TIERS["cpu"])
+    )
+
+
+def test_task_graph_runs_each_task_after_what_it_needs_on_at_most_jobs_slots():
+    import threading
+
+    from lerobot_tdp.benchmark_runner import TaskGraph
+
+    running, peak, order, lock = [0], [0], [], threading.Lock()
+
+    def task(name, seconds=0.05):
+        def run():
+            with lock:
+                running[0] += 1
+                peak[0] = max(peak[0], running[0])
+            time.sleep(seconds)
+            with lock:
+                running[0] -= 1
+                order.append(name)
+            return name
+
+        return run
+
+    graph = TaskGraph(2)
+    graph.add("data", task("data"))
+    graph.add("driver", task("driver"), ["data"])
+    graph.add("dagger", task("dagger"), ["driver"])
+    for name in ("a", "b", "c"):
+        graph.add(name, task(name), ["data"])
+    graph.add("eval", task("eval"), ["dagger", "a"])
+    assert graph.add("driver", pytest.fail) is not None  # a name added twice is the first task
+    assert order == []  # nothing before start
+    graph.wait()
+    assert peak[0] == 2 and sorted(order) == ["a", "b", "c", "dagger", "data", "driver", "eval"]
+    assert order[0] == "data" and order.index("driver") < order.index("dagger") < order.index("eval")
+    assert graph.result("eval") == "eval"
+
+    failing = TaskGraph(1)
+    failing.add("broken", lambda: 1 / 0)
+    failing.add("after", pytest.fail, ["broken"])  # never runs: what it needs failed
+    with pytest.raises(ZeroDivisionError):
+        failing.wait()
+    cancelled = TaskGraph(1)
+    cancelled.add("never", pytest.fail)
+    cancelled.cancel()
+    with pytest.raises(RuntimeError, match="cancelled"):
+        cancelled.result("never")
+    with pytest.raises(ValueError, match="jobs must be at least 1"):
+        TaskGraph(0)
 
 
 def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(tmp_path):
@@ -865,10 +946,18 @@ def test_image_pusht_benchmark_smoke_run_trains_on_frames_and_splits_the_encoder
 def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
     results_path = tmp_path / "tactile_smoke.json"
     work = tmp_path / "work"
-    # tdp and both DPs: the blind tdp's training is tests/test_tactile_grasp.py's (drop_input_features)
+    # tdp and both DPs: the blind tdp's training is tests/test_tactile_grasp.py's (drop_input_features). All three
+    # train on the DAgger aggregate, which the runner collects after training its driver, two tasks at a time
     policies = ["tdp", "diffusion_tactile", "diffusion"]
-    results = run_benchmark_smoke("benchmark_tactile.py", work, results_path, f"--policies={','.join(policies)}")
-    assert list(results["policies"]) == policies
+    results = run_benchmark_smoke(
+        "benchmark_tactile.py", work, results_path, f"--policies={','.join(policies)}", "--jobs=2"
+    )
+    assert list(results["policies"]) == policies and results["jobs"] == 2
+    assert (work / "train" / "tdp_no_dagger" / "checkpoints" / "last" / "pretrained_model").is_dir()
+    dagger = results["dataset"]["extra_collections"]["dagger_pull"]
+    assert dagger["episodes"] == 2 * results["dataset"]["episodes"]  # the demonstrations and as many driven
+    for run in policies:
+        assert json.loads((work / "train" / f"{run}.json").read_text())["train_args"], run
     for name, entry in results["policies"].items():
         for condition in ("clean", "disturbed"):
             crushed, success = entry[condition]["episodes"]["crushed"], entry[condition]["episodes"]["success"]
@@ -893,7 +982,6 @@ def test_tactile_benchmark_smoke_run_and_tube_figure(tmp_path):
 
 
 def test_learning_curves_evaluate_the_earlier_checkpoints_unless_switched_off(tmp_path, monkeypatch):
-    import dataclasses
 
     from lerobot_tdp import benchmark_runner
 
