@@ -1,42 +1,49 @@
 """Does touch help, and does TDP beat Diffusion Policy given the same touch? The tactile grasp task, through the
 real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file is the spec).
 
-    python examples/benchmark_tactile.py --tier=cpu          # 6 variants, 100 seeds x 2 (2 h 20 min on 2 cores)
+    python examples/benchmark_tactile.py --tier=cpu --jobs=2 # 6 variants, 100 seeds x 2 (README: its time on 2 cores)
     python examples/benchmark_tactile.py --tier=cpu_long     # 12k steps, curve at 4k / 8k (resumable)
     python examples/benchmark_tactile.py --tier=smoke        # a minute; what the test suite runs
     python examples/benchmark_tactile.py --seeds=validation --policies=...   # choose options on seeds 50000+
 
-Runs, all on the same demonstrations (``lerobot-tdp-collect --task=tactile_grasp``: the expert at its default
-slip gain, without recovery perturbations), steps, batch, seed, LR schedule and widths:
+Runs (names since 2026-12-22: README, tactile step 31; results files and steps before it use the names of their
+day). The demonstrations: ``lerobot-tdp-collect --task=tactile_grasp``, the expert at its default slip gain, without
+recovery perturbations. Every run has the same steps, batch, seed, LR schedule and widths:
 
-- ``tdp``: TDP with ``observation.tactile`` (the configuration chosen on validation seeds, README: conv tactile
-  encoder, signed-log squeeze state, one observation step with the hand's velocity hidden by training noise,
-  warm-started boundary init, the squeeze rate executed as 0 below 0.02 a tick); ``tdp_squeeze_hidden`` is the
-  default of steps 13-26, which hid the commanded squeeze too (README, tactile step 27);
-  ``tdp_no_deadband`` is the same checkpoint without that deadband (README, tactile step 21), ``tdp_ddim2`` with the
-  paper's init (DDIM-2 from noise at every chunk boundary); ``tdp_hand_motion`` is an earlier default (two
-  observation steps, nothing hidden);
-- ``tdp_no_tactile``: the same (deadband included), trained blind
+- ``tdp``: TDP with ``observation.tactile``, the configuration chosen on validation seeds (README): conv tactile
+  encoder, signed-log squeeze state, one observation step with the hand's velocity hidden by training noise, the
+  squeeze rate executed as 0 below 0.02 a tick, warm-started boundary init at strength 0.1. It trains on the DAgger
+  aggregate: the 300 demonstrations and 300 episodes on the next seeds that ``tdp_no_dagger`` drove under the pull
+  while the expert labelled every tick (step 30; then called ``tdp_dagger_pull_strength0.1``). The runner trains the
+  driver first, then collects. ``tdp_seed1001`` / ``tdp_seed1002``: the same with other training seeds;
+  ``tdp_strength0.25``: the same checkpoints at the previous warm-start strength; ``tdp_ddim2``: with the paper's
+  init (DDIM-2 from noise at every chunk boundary);
+- ``tdp_no_tactile``: the same data and options, trained blind
   (``--policy.drop_input_features='["observation.tactile"]'``);
-- ``diffusion_tactile``: LeRobot's Diffusion Policy given touch: it reads no input but state, environment state
-  and images, so it trains on a copy of the data with the tactile vector appended to the box position in
-  ``observation.environment_state`` (``lerobot-tdp-convert``, per-channel statistics as TDP's) and is evaluated
-  with ``--env.environment_state=object_tactile``;
-- ``diffusion``: LeRobot's Diffusion Policy without touch (the state and the box position, which it reads as
-  ``observation.environment_state``).
+- ``tdp_no_dagger``: ``tdp``'s recipe on the demonstrations alone, at strength 0.25 (the default of steps 27-29, then
+  called ``tdp``), the checkpoint that drives the DAgger collection; ``tdp_no_dagger_no_tactile`` its blind twin,
+  ``tdp_no_dagger_no_deadband`` without the deadband (the base of steps 15-26);
+- ``diffusion_tactile``: LeRobot's Diffusion Policy given touch, on the same aggregate as ``tdp``: it reads no input
+  but state, environment state and images, so it trains on a copy of the data with the tactile vector appended to
+  the box position in ``observation.environment_state`` (``lerobot-tdp-convert``, per-channel statistics as TDP's)
+  and is evaluated with ``--env.environment_state=object_tactile``;
+- ``diffusion``: LeRobot's Diffusion Policy without touch, on the same aggregate (the state and the box position,
+  which it reads as ``observation.environment_state``); ``diffusion_tactile_no_dagger`` / ``diffusion_no_dagger``:
+  both on the demonstrations alone (the DP rows of every table before step 31).
 
-Validation runs (not in the default set; README, tactile steps 9–14): ``tdp_expert_v0`` trains ``tdp``'s
+Validation runs (not in the default set; README, tactile steps 9–30; where they say ``tdp``'s recipe or checkpoint
+below, read ``tdp_no_dagger``'s): ``tdp_expert_v0`` trains ``tdp``'s
 configuration on the first expert version's demonstrations (slip gain 0.05, an extra collection of the same
 seeds), which every tactile result before step 14 used; ``tdp_recovery``, ``tdp_recovery_hand`` and
 ``tdp_recovery_hand_only`` train ``tdp``'s configuration on recollections of the same seeds with recovery
 perturbations on the squeeze rate, on the hand's height and the squeeze, or on the hand's height alone (extra
 collections, made only when chosen); ``tdp_no_hand_motion`` sees one observation step and trains with noise on
 the hand's velocity (against copycat); ``tdp_k10`` and ``tdp_sigma0.3`` retrain ``tdp`` with a stronger tube
-contraction or a wider tube, and ``tdp_ws*`` / ``tdp_n4`` / ``tdp_n6`` / ``tdp_stream_only`` evaluate ``tdp``'s
+contraction or a wider tube, and ``tdp_no_dagger_ws*`` / ``_n4`` / ``_n6`` / ``_stream_only`` evaluate its
 checkpoint with other boundary inits or boundary spacing (README, tactile step 15: none beat ``tdp``);
 ``tdp_past_success`` trains ``tdp``'s configuration on the same seeds recorded 20 ticks past success, ``tdp_easing``
 on the same seeds demonstrated by an expert that eases a held squeeze while nothing slips (``tdp_easing0.002``: more
-gently); ``tdp_seed1001`` and ``tdp_seed1002`` train ``tdp``'s recipe again with other training seeds (the spread
+gently); ``tdp_no_dagger_seed1001`` and ``tdp_no_dagger_seed1002`` train it again with other training seeds (the spread
 between trainings, README step 18: the spec's ``replicas`` table); ``tdp_demos600`` and its seed replicas train
 ``tdp``'s recipe on twice the demonstrations (seeds 0-599), and their ``_steps1`` / ``_steps3`` / ``_steps4``
 variants run the warm start in another number of steps (README step 22: neither better); their ``_ws0.2`` /
@@ -44,15 +51,14 @@ variants run the warm start in another number of steps (README step 22: neither 
 ``tdp_slip_log`` and its seed replicas train ``tdp``'s recipe with the pads' slip channels in signed log (README step
 24: not better); ``tdp_steady_close`` and its seed replicas on the same seeds demonstrated by an expert whose close
 a policy can observe (a constant squeeze rate until the pads touch; README step 25); ``tdp_dagger`` and its seed
-replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp``'s checkpoint drives
-while the expert labels them (run ``--policies=tdp`` first: its checkpoint drives the collection; README step 26:
+replicas on DAgger data: the 300 demonstrations and 300 episodes on the next seeds that ``tdp_no_dagger``'s checkpoint
+drives while the expert labels them (the runner trains it first; README step 26:
 far worse, with labels version 1 and the squeeze hidden); ``tdp_dagger_squeeze_seen`` and its seed replicas train
 ``tdp``'s recipe, which sees the squeeze it commanded (the labels depend on it), on that data (README step 27: with
-labels version 2, driven by today's ``tdp``); ``tdp_dagger_pull`` and its seed replicas train it on the same
-collection with the policy's episodes run under the pull (README step 29), ``tdp_dagger_pull100`` on 100 such
-episodes instead of 300; their ``_deadband0.05`` variants execute the squeeze rate as 0 below 0.05 instead of 0.02, and
-the ``_strength0.1`` variants of theirs and of ``tdp``'s trainings warm-start with strength 0.1 instead of 0.25
-(README step 30).
+labels version 2); ``tdp_strength0.25`` is today's ``tdp`` at the warm-start strength of step 29 (then
+``tdp_dagger_pull``), ``tdp_dagger_pull100`` trains on 100 driven episodes instead of 300;
+``tdp_strength0.25_deadband0.05`` and ``tdp_dagger_pull100_deadband0.05`` execute the squeeze rate as 0 below 0.05
+instead of 0.02, and ``tdp_no_dagger_strength0.1`` warm-starts the driver's trainings at 0.1 (README step 30).
 
 Every episode's crush is read back from the evaluation's recording (the peak commanded squeeze against the
 seed's hidden crush force) and reported as ``pc_crushed``.

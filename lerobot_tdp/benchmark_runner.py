@@ -460,14 +460,17 @@ def dataset_summary(spec: BenchmarkSpec, collection: dict, datasets: dict[str, P
 
 class TaskGraph:
     """Named tasks with dependencies, run on ``jobs`` slots (one CPU core each: every child runs one compute
-    thread). A task waits for what it depends on without holding a slot, so nothing deadlocks; nothing starts
-    before ``start()``, and after ``cancel()`` the tasks not started yet never run. ``add`` of a name already
-    there returns the task already there (a DAgger driver is one training, however many collections need it)."""
+    thread). A task waits for what it depends on without holding a slot, so nothing deadlocks; of the tasks whose
+    dependencies are done, the one added first gets the next free slot (so trainings, added before evaluations, go
+    first, and the order does not depend on the threads' timing). Nothing starts before ``start()``, and after
+    ``cancel()`` the tasks not started yet never run. ``add`` of a name already there returns the task already there
+    (a DAgger driver is one training, however many collections need it)."""
 
     def __init__(self, jobs: int):
         if jobs < 1:
             raise ValueError(f"jobs must be at least 1, got {jobs}")
-        self._slots = threading.Semaphore(jobs)
+        self._free, self._changed = jobs, threading.Condition()
+        self._waiting: dict[int, list[Future]] = {}  # rank (order added) → its dependencies, until it starts
         self._started, self._cancelled = threading.Event(), False
         self._pool = ThreadPoolExecutor(max_workers=512, thread_name_prefix="benchmark")
         self._tasks: dict[str, Future] = {}
@@ -478,23 +481,46 @@ class TaskGraph:
     def add(self, name: str, fn: Callable[[], object], deps: Collection[str] = ()) -> Future:
         if name not in self._tasks:
             waits = [self._tasks[d] for d in deps]  # a dependency must be added first: no cycles, no typos
-            self._tasks[name] = self._pool.submit(self._run, fn, waits)
+            rank = len(self._tasks)
+            with self._changed:
+                self._waiting[rank] = waits
+            self._tasks[name] = self._pool.submit(self._run, fn, waits, rank)
+            self._tasks[name].add_done_callback(self._wake)
         return self._tasks[name]
 
-    def _run(self, fn: Callable[[], object], waits: list[Future]):
+    def _wake(self, _: Future) -> None:
+        with self._changed:
+            self._changed.notify_all()
+
+    def _first_ready(self) -> int:
+        return min(r for r, waits in self._waiting.items() if all(w.done() for w in waits))
+
+    def _run(self, fn: Callable[[], object], waits: list[Future], rank: int):
         self._started.wait()
-        for dep in waits:
-            dep.result()  # a failed dependency fails this task with the same error
-        if self._cancelled:
-            raise RuntimeError("cancelled before it started")
-        with self._slots:
+        with self._changed:
+            self._changed.wait_for(lambda: all(w.done() for w in waits))
+            failed = next((w.exception() for w in waits if w.exception() is not None), None)
+            if failed is not None or self._cancelled:
+                del self._waiting[rank]
+                self._changed.notify_all()
+                raise failed or RuntimeError("cancelled before it started")  # a failed dependency fails this task
+            self._changed.wait_for(lambda: self._free > 0 and self._first_ready() == rank)
+            del self._waiting[rank]
+            self._free -= 1
+            self._changed.notify_all()
+        try:
             return fn()
+        finally:
+            with self._changed:
+                self._free += 1
+                self._changed.notify_all()
 
     def start(self) -> None:
         self._started.set()
 
     def cancel(self) -> None:
-        self._cancelled = True
+        with self._changed:
+            self._cancelled = True
         self._started.set()
         self._pool.shutdown(wait=True)
 

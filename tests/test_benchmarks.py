@@ -753,6 +753,14 @@ def test_task_graph_runs_each_task_after_what_it_needs_on_at_most_jobs_slots():
     assert peak[0] == 2 and sorted(order) == ["a", "b", "c", "dagger", "data", "driver", "eval"]
     assert order[0] == "data" and order.index("driver") < order.index("dagger") < order.index("eval")
     assert graph.result("eval") == "eval"
+    # one slot: of the tasks ready, the first added runs first, whatever the threads' timing
+    order.clear()
+    serial = TaskGraph(1)
+    serial.add("data", task("data"))
+    for name in ("z", "y", "x"):
+        serial.add(name, task(name, 0.01), ["data"])
+    serial.wait()
+    assert order == ["data", "z", "y", "x"]
 
     failing = TaskGraph(1)
     failing.add("broken", lambda: 1 / 0)
