@@ -86,6 +86,7 @@ DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
 LONGER_CHUNKS = (12, 16)  # boundaries every 12 / 16 ticks instead of 8 (validation only)
+CANDIDATES = (4, 8, 16)  # the likeliest of K boundary draws, ranked by the denoiser (boundary_candidates)
 VARIANTS = {
     "tdp": Variant("tdp"),
     "tdp_ddim10": Variant("tdp", ["--policy.num_inference_steps=10"]),
@@ -105,6 +106,10 @@ VARIANTS = {
     # Fewer boundaries on the same weights (the 6k tier: every 4 ticks 14 %, 8 32 %, never 38 %); the field then
     # streams past the ticks 1-8 of a chunk it was trained on (τ up to 11/15 or 15/15 instead of 8/15)
     **{f"tdp_n{n}": Variant("tdp", [f"--policy.n_action_steps={n}"]) for n in LONGER_CHUNKS},
+    # The likeliest of K DDIM-2 draws at each boundary, made as one batch: an averaged draw lies off the data and
+    # scores a larger denoising error than a draw on a mode (the two-mode toy: 30.6 % between modes for one draw,
+    # 0.0 % for the likeliest of 8)
+    **{f"tdp_candidates{n}": Variant("tdp", [f"--policy.boundary_candidates={n}"]) for n in CANDIDATES},
     "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     # tuning pass
@@ -172,6 +177,7 @@ COMPARISONS = [
     *[(f"tdp_n{n}", "tdp", c) for n in LONGER_CHUNKS for c in ("clean", "disturbed")],
     ("tdp_stream_only", "tdp", "clean"),
     ("tdp_stream_only", "tdp", "disturbed"),
+    *[(f"tdp_candidates{n}", "tdp", c) for n in CANDIDATES for c in ("clean", "disturbed")],
     ("tdp_sample", "tdp", "clean"),
     ("tdp_sample", "tdp", "disturbed"),
     ("tdp_one_step", "tdp", "clean"),

@@ -141,6 +141,14 @@ class TDPConfig(PreTrainedConfig):
     # one_step_loss_weight > 0 in training).
     boundary_init: str = "noise"
     warm_start_strength: float = 0.5
+    # Candidates per chunk boundary. Above 1, the boundary init is drawn this many times in one batched call and
+    # the candidate the denoiser finds likeliest is kept: the lowest denoising error
+    # ‖ε_θ(√ᾱ_t x + √(1−ᾱ_t) ε, t | o) − ε‖², one noise draw per entry of candidate_score_timesteps (repeat an
+    # entry for more draws), a few-sample estimate of the diffusion ELBO. A few-step sample that averages two
+    # modes lies off the data, where the denoiser pulls it toward one of them, so it scores worse than a sample
+    # on a mode. 1: the single sample of the paper.
+    boundary_candidates: int = 1
+    candidate_score_timesteps: list[int] = field(default_factory=lambda: [10, 20, 30])
     # One-step init, trained jointly: weight of L_one = ‖f_θ(z | o) − DDIM_teacher(z | o)‖², the teacher being the
     # EMA model sampling deterministically in one_step_teacher_steps steps, from EMA update one_step_start_step on
     # (0 weight: not trained; a checkpoint trained without it cannot use boundary_init="one_step").
@@ -283,6 +291,15 @@ class TDPConfig(PreTrainedConfig):
         _check_int(self, "one_step_start_step", minimum=0)
         if not 0.0 < self.warm_start_strength <= 1.0:
             raise TDPConfigError(f"`warm_start_strength` must be in (0, 1], got {self.warm_start_strength}.")
+        _check_int(self, "boundary_candidates", minimum=1)
+        steps = self.candidate_score_timesteps
+        if not steps or not all(
+            isinstance(t, int) and not isinstance(t, bool) and 0 <= t < self.num_train_timesteps for t in steps
+        ):
+            raise TDPConfigError(
+                f"`candidate_score_timesteps` must be a non-empty list of integers in [0, num_train_timesteps="
+                f"{self.num_train_timesteps}), got {steps!r}."
+            )
         if self.compile_mode not in COMPILE_MODES:
             raise TDPConfigError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}.")
         if self.tactile_encoder not in TACTILE_ENCODERS:

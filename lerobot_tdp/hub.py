@@ -19,6 +19,7 @@ TDP_CARD_FIELDS = (
     "noise_scheduler_type",
     "boundary_init",
     "warm_start_strength",
+    "boundary_candidates",
     "k",
     "sigma0",
     "stream_loss_weight",

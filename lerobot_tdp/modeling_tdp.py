@@ -74,10 +74,56 @@ class TDPModel(nn.Module):
         generator: torch.Generator | None = None,
         previous: Tensor | None = None,
     ) -> Tensor:
-        """The action (B, A) at a chunk boundary, normalised, by ``config.boundary_init``: "noise" samples
-        N(0, I) → ``num_inference_steps`` of the sampler; "warm_start" re-noises ``previous`` (the streamed
-        action) and denoises it; "one_step" maps N(0, I) in one call. Without ``previous`` (an episode's
-        first tick) "warm_start" falls back to "noise"."""
+        """The action (B, A) at a chunk boundary, normalised: one draw of ``config.boundary_init``
+        (``init_candidate``), or with ``boundary_candidates`` K > 1 the likeliest of K draws made as one batch
+        (``noise`` is then (B, K, A))."""
+        candidates = self.config.boundary_candidates
+        if candidates == 1:
+            return self.init_candidate(cond, noise, generator, previous)
+        batch_size = cond.shape[0]
+        if noise is not None:
+            if noise.shape != (batch_size, candidates, self.action_dim):
+                raise ValueError(
+                    f"noise has shape {tuple(noise.shape)}; with boundary_candidates={candidates} it must be "
+                    f"(batch, candidates, action_dim) = {(batch_size, candidates, self.action_dim)}."
+                )
+            noise = noise.reshape(batch_size * candidates, self.action_dim)  # (B·K, A)
+        cond_k = cond.repeat_interleave(candidates, dim=0)  # (B·K, D)
+        previous_k = None if previous is None else previous.repeat_interleave(candidates, dim=0)  # (B·K, A)
+        drawn = self.init_candidate(cond_k, noise, generator, previous_k)  # (B·K, A)
+        errors = self.denoising_error(drawn, cond_k, generator).view(batch_size, candidates)  # (B, K)
+        best = errors.argmin(dim=1)  # (B,)
+        return drawn.view(batch_size, candidates, self.action_dim)[torch.arange(batch_size), best]  # (B, A)
+
+    def denoising_error(self, actions: Tensor, cond: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """Mean ‖ε_θ(√ᾱ_t x + √(1−ᾱ_t) ε, t | o) − ε‖² (B,) over ``candidate_score_timesteps``, one ε each, for
+        actions x (B, A): low where the denoiser takes x for data. Sample prediction is scored in the same ε
+        units, ᾱ_t / (1−ᾱ_t) ‖x̂0 − x‖²."""
+        steps = torch.tensor(self.config.candidate_score_timesteps, device=actions.device)  # (M,)
+        num_steps = steps.shape[0]
+        x = actions.repeat_interleave(num_steps, dim=0)  # (B·M, A)
+        t = steps.repeat(actions.shape[0])  # (B·M,)
+        eps = torch.randn(x.shape, device=x.device, dtype=x.dtype, generator=generator)  # (B·M, A)
+        noisy = self.noise_scheduler.add_noise(x, eps, t)  # (B·M, A)
+        output = self.unet.denoise(noisy, t, cond.repeat_interleave(num_steps, dim=0))  # (B·M, A)
+        if self.config.prediction_type == "epsilon":
+            error = (output - eps).pow(2).sum(dim=-1)  # (B·M,)
+        else:
+            alpha = self.noise_scheduler.alphas_cumprod.to(x.device, x.dtype)[t]  # (B·M,)
+            error = alpha / (1 - alpha) * (output - x).pow(2).sum(dim=-1)
+        return error.view(actions.shape[0], num_steps).mean(dim=1)  # (B,)
+
+    def init_candidate(
+        self,
+        cond: Tensor,
+        noise: Tensor | None = None,
+        generator: torch.Generator | None = None,
+        previous: Tensor | None = None,
+    ) -> Tensor:
+        """One boundary action (B, A) by ``config.boundary_init``: "noise" samples N(0, I) →
+        ``num_inference_steps`` of the sampler; "warm_start" re-noises ``previous`` (the streamed action) and
+        denoises it; "one_step" maps N(0, I) in one call. Without ``previous`` (an episode's first tick)
+        "warm_start" falls back to "noise"."""
         noise = (
             noise
             if noise is not None

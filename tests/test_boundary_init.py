@@ -95,6 +95,41 @@ def test_fraction_of_fresh_samples_between_modes(overrides, low, high):
     assert low <= between_modes(draw(toy_model(**overrides))) <= high
 
 
+@pytest.mark.parametrize(
+    "candidates, low, high",
+    [(2, 0.05, 0.16), (8, 0.0, 0.01)],  # measured 10.1 % (≈ 0.306², either draw on a mode) and 0.0 %
+)
+def test_likeliest_of_several_ddim2_candidates_lands_on_a_mode(candidates, low, high):
+    """K DDIM-2 draws in one batch, the one with the lowest denoising error kept: an averaged draw lies off the
+    data, so it is kept only when every draw is averaged (≈ 0.306^K); both modes stay equally likely."""
+    model = toy_model(num_inference_steps=2, boundary_candidates=candidates)
+    g = torch.Generator().manual_seed(0)
+    samples = model.generate(torch.zeros(N, model.encoder.cond_dim), generator=g)  # (N, 1)
+    assert samples.shape == (N, 1)
+    assert low <= between_modes(samples) <= high
+    assert abs(float((samples > 0).float().mean()) - 0.5) < 0.05
+
+
+def test_denoising_error_ranks_a_mode_below_the_point_between_modes():
+    model = toy_model()
+    g = torch.Generator().manual_seed(0)
+    actions = torch.tensor([[1.0], [0.0], [-1.0], [0.4]]).repeat(500, 1)  # (2000, 1)
+    errors = model.denoising_error(actions, torch.zeros(len(actions), model.encoder.cond_dim), g).view(500, 4)
+    on_mode, between, other_mode, off = errors.mean(dim=0).tolist()
+    assert max(on_mode, other_mode) < 0.5 * min(between, off)
+
+
+def test_candidates_pick_one_of_the_given_draws_per_batch_item():
+    model = toy_model(num_inference_steps=2, boundary_candidates=3)
+    noise = torch.randn(5, 3, 1, generator=torch.Generator().manual_seed(0))  # (B, K, A)
+    cond = torch.zeros(5, model.encoder.cond_dim)
+    picked = model.generate(cond, noise=noise)  # (5, 1)
+    drawn = model.init_candidate(cond.repeat_interleave(3, dim=0), noise.view(15, 1)).view(5, 3, 1)
+    assert ((drawn - picked[:, None]).abs() < 1e-6).any(dim=1).all()
+    with pytest.raises(ValueError, match=r"\(batch, candidates, action_dim\) = \(5, 3, 1\)"):
+        model.generate(cond, noise=noise[:, 0])
+
+
 @pytest.mark.parametrize("strength, max_between, min_kept", [(0.25, 0.02, 0.98), (0.5, 0.10, 0.75)])
 def test_warm_start_keeps_the_mode_being_streamed(strength, max_between, min_kept):
     """Re-noised to strength·T and denoised in 2 steps, an action on a mode mostly stays on it (measured:
