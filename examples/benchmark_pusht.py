@@ -110,6 +110,8 @@ VARIANTS = {
     # scores a larger denoising error than a draw on a mode (the two-mode toy: 30.6 % between modes for one draw,
     # 0.0 % for the likeliest of 8)
     **{f"tdp_candidates{n}": Variant("tdp", [f"--policy.boundary_candidates={n}"]) for n in CANDIDATES},
+    # ... or the fresh draw nearest the action being streamed (keeps the plan under way; validation only)
+    "tdp_nearest8": Variant("tdp", ["--policy.boundary_candidates=8", "--policy.candidate_selection=nearest"]),
     "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     # tuning pass
@@ -178,6 +180,8 @@ COMPARISONS = [
     ("tdp_stream_only", "tdp", "clean"),
     ("tdp_stream_only", "tdp", "disturbed"),
     *[(f"tdp_candidates{n}", "tdp", c) for n in CANDIDATES for c in ("clean", "disturbed")],
+    ("tdp_nearest8", "tdp", "clean"),
+    ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),
     ("tdp_sample", "tdp", "disturbed"),
     ("tdp_one_step", "tdp", "clean"),

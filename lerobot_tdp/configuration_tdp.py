@@ -13,6 +13,7 @@ from lerobot.utils.constants import ACTION, OBS_STR
 INFERENCE_MODES = ("tdp", "stream_only", "open_loop_stream", "diffusion_only")
 TACTILE_ENCODERS = ("auto", "mlp", "conv", "pca")
 BOUNDARY_INITS = ("noise", "warm_start", "one_step")
+CANDIDATE_SELECTIONS = ("likeliest", "nearest")
 NOISE_SCHEDULERS = ("DDIM", "DDPM")
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 TACTILE_KEY_PREFIX = f"{OBS_STR}.tactile"
@@ -149,6 +150,10 @@ class TDPConfig(PreTrainedConfig):
     # on a mode. 1: the single sample of the paper.
     boundary_candidates: int = 1
     candidate_score_timesteps: list[int] = field(default_factory=lambda: [10, 20, 30])
+    # Which candidate is kept: "likeliest" (the lowest denoising error, above) or "nearest" (the draw closest to
+    # the action being streamed, so a boundary keeps the plan under way while every candidate is a fresh sample;
+    # at an episode's first tick, with nothing streamed yet, the likeliest).
+    candidate_selection: str = "likeliest"
     # One-step init, trained jointly: weight of L_one = ‖f_θ(z | o) − DDIM_teacher(z | o)‖², the teacher being the
     # EMA model sampling deterministically in one_step_teacher_steps steps, from EMA update one_step_start_step on
     # (0 weight: not trained; a checkpoint trained without it cannot use boundary_init="one_step").
@@ -292,6 +297,10 @@ class TDPConfig(PreTrainedConfig):
         if not 0.0 < self.warm_start_strength <= 1.0:
             raise TDPConfigError(f"`warm_start_strength` must be in (0, 1], got {self.warm_start_strength}.")
         _check_int(self, "boundary_candidates", minimum=1)
+        if self.candidate_selection not in CANDIDATE_SELECTIONS:
+            raise TDPConfigError(
+                f"`candidate_selection` must be one of {CANDIDATE_SELECTIONS}, got {self.candidate_selection!r}."
+            )
         steps = self.candidate_score_timesteps
         if not steps or not all(
             isinstance(t, int) and not isinstance(t, bool) and 0 <= t < self.num_train_timesteps for t in steps

@@ -20,6 +20,7 @@ TDP_CARD_FIELDS = (
     "boundary_init",
     "warm_start_strength",
     "boundary_candidates",
+    "candidate_selection",
     "k",
     "sigma0",
     "stream_loss_weight",

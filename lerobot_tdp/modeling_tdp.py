@@ -75,8 +75,8 @@ class TDPModel(nn.Module):
         previous: Tensor | None = None,
     ) -> Tensor:
         """The action (B, A) at a chunk boundary, normalised: one draw of ``config.boundary_init``
-        (``init_candidate``), or with ``boundary_candidates`` K > 1 the likeliest of K draws made as one batch
-        (``noise`` is then (B, K, A))."""
+        (``init_candidate``), or with ``boundary_candidates`` K > 1 one of K draws made as one batch (``noise`` is
+        then (B, K, A)): the likeliest, or with ``candidate_selection="nearest"`` the one closest to ``previous``."""
         candidates = self.config.boundary_candidates
         if candidates == 1:
             return self.init_candidate(cond, noise, generator, previous)
@@ -91,7 +91,10 @@ class TDPModel(nn.Module):
         cond_k = cond.repeat_interleave(candidates, dim=0)  # (B·K, D)
         previous_k = None if previous is None else previous.repeat_interleave(candidates, dim=0)  # (B·K, A)
         drawn = self.init_candidate(cond_k, noise, generator, previous_k)  # (B·K, A)
-        errors = self.denoising_error(drawn, cond_k, generator).view(batch_size, candidates)  # (B, K)
+        if self.config.candidate_selection == "nearest" and previous is not None:
+            errors = (drawn - previous_k).pow(2).sum(dim=-1).view(batch_size, candidates)  # (B, K)
+        else:
+            errors = self.denoising_error(drawn, cond_k, generator).view(batch_size, candidates)  # (B, K)
         best = errors.argmin(dim=1)  # (B,)
         return drawn.view(batch_size, candidates, self.action_dim)[torch.arange(batch_size), best]  # (B, A)
 

@@ -119,6 +119,18 @@ def test_denoising_error_ranks_a_mode_below_the_point_between_modes():
     assert max(on_mode, other_mode) < 0.5 * min(between, off)
 
 
+def test_nearest_candidate_keeps_the_mode_being_streamed():
+    """With candidate_selection="nearest" every candidate is a fresh DDIM-2 draw and the one closest to the
+    streamed action is kept: the streamed mode stays unless none of the 8 draws lands on it (≈ 0.65^8 = 3 %;
+    measured 2.9 % between modes)."""
+    model = toy_model(num_inference_steps=2, boundary_candidates=8, candidate_selection="nearest")
+    previous = torch.where(torch.arange(N) % 2 == 0, 1.0, -1.0).unsqueeze(-1)  # (N, 1) on the modes
+    g = torch.Generator().manual_seed(0)
+    samples = model.generate(torch.zeros(N, model.encoder.cond_dim), generator=g, previous=previous)
+    assert between_modes(samples) < 0.05
+    assert float((samples.sign() == previous.sign()).float().mean()) > 0.95
+
+
 def test_candidates_pick_one_of_the_given_draws_per_batch_item():
     model = toy_model(num_inference_steps=2, boundary_candidates=3)
     noise = torch.randn(5, 3, 1, generator=torch.Generator().manual_seed(0))  # (B, K, A)

@@ -36,6 +36,7 @@ def test_defaults_follow_the_paper():
         ({"boundary_init": "previous"}, "boundary_init"),
         ({"warm_start_strength": 0.0}, "warm_start_strength"),
         ({"boundary_candidates": 0}, "boundary_candidates"),
+        ({"candidate_selection": "random"}, "candidate_selection"),
         ({"candidate_score_timesteps": []}, "candidate_score_timesteps"),
         ({"candidate_score_timesteps": [10, 100]}, r"candidate_score_timesteps.*\[0, num_train_timesteps=100\)"),
         ({"compile_mode": "fastest"}, "compile_mode"),
