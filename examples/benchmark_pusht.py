@@ -81,6 +81,10 @@ RUNS = {
     # Boundary inits that need training: x0 prediction, and the jointly distilled one-step init.
     "tdp_sample": Run("tdp", ["--policy.prediction_type=sample"]),
     "tdp_distilled": Run("tdp", ["--policy.one_step_loss_weight=1.0", "--policy.one_step_start_step=1000"]),
+    # The long tier's training-side pass (validation): one observation step (no velocity to copy from the agent's
+    # two positions, the tactile task's remedy against copycat), and a narrower tube (σ0 = 0.2 lost on the 6k tier)
+    "tdp_n_obs1": Run("tdp", ["--policy.n_obs_steps=1"]),
+    "tdp_sigma0_0.05": Run("tdp", ["--policy.sigma0=0.05"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -114,6 +118,8 @@ VARIANTS = {
     "tdp_nearest8": Variant("tdp", ["--policy.boundary_candidates=8", "--policy.candidate_selection=nearest"]),
     "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
+    "tdp_n_obs1": Variant("tdp_n_obs1"),
+    "tdp_sigma0_0.05": Variant("tdp_sigma0_0.05"),
     # tuning pass
     "tdp_sigma0_0.2": Variant("tdp_sigma0_0.2"),
     "tdp_sigma0_0.2_warm_start": Variant("tdp_sigma0_0.2", WARM),
@@ -172,7 +178,9 @@ COMPARISONS = [
     ("tdp_warm_start_0.25", "tdp", "clean"),
     ("tdp_warm_start_0.25", "tdp", "disturbed"),
     ("tdp_ddpm2", "tdp", "clean"),
+    ("tdp_ddpm2", "tdp", "disturbed"),
     ("tdp_eta1", "tdp", "clean"),
+    ("tdp_eta1", "tdp", "disturbed"),
     ("tdp_one_step", "tdp_distilled_ddim2", "clean"),
     ("tdp_one_step", "tdp_distilled_ddim2", "disturbed"),
     ("tdp_one_step", "tdp_distilled_ddim10", "clean"),
@@ -180,6 +188,7 @@ COMPARISONS = [
     ("tdp_stream_only", "tdp", "clean"),
     ("tdp_stream_only", "tdp", "disturbed"),
     *[(f"tdp_candidates{n}", "tdp", c) for n in CANDIDATES for c in ("clean", "disturbed")],
+    *[(name, "tdp", c) for name in ("tdp_n_obs1", "tdp_sigma0_0.05") for c in ("clean", "disturbed")],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),

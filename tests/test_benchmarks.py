@@ -1082,3 +1082,30 @@ def test_closed_loop_diagnosis_finds_boundary_jumps_on_the_box_and_the_last_sque
     described = diagnosis.describe_failure(episode, chunk=8)
     assert "crushed, 20 ticks, last squeeze-up burst from t19" in described
     assert "boundary jumps > 4 mm before it: t16 -9.2 mm" in described
+
+
+def test_pusht_trace_summary_finds_a_stalled_agent_and_the_boundary_jumps():
+    summarise = _load_example("trace_pusht").summarise
+    ticks = 200
+    stalled = {  # never succeeds, stands still, its action jumps 30 px at every 8th tick and 0 elsewhere
+        "actions": [[100.0 + 30 * (t // 8), 100.0] for t in range(ticks)],
+        "agent": [[100.0, 100.0]] * ticks,
+        "block": [[256.0, 256.0, 0.0]] * ticks,
+        "reward": [0.1] * ticks,
+        "success": False,
+    }
+    moving = {  # succeeds, moves 5 px a tick, its action changes 5 px every tick
+        "actions": [[5.0 * t, 0.0] for t in range(ticks)],
+        "agent": [[5.0 * t, 0.0] for t in range(ticks)],
+        "block": [[256.0, 256.0, 0.0]] * ticks,
+        "reward": [1.0] * ticks,
+        "success": True,
+    }
+    summary = summarise([stalled, moving], chunk=8)
+    assert summary["success"] == 0.5 and summary["avg_max_reward"] == pytest.approx(0.55)
+    assert summary["still_all"] == pytest.approx(0.5) and summary["still_failures"] == pytest.approx(1.0)
+    assert summary["boundary_jump_px"] == pytest.approx((30 + 5) / 2)
+    assert summary["inside_jump_px"] == pytest.approx((0 + 5) / 2)
+    assert summary["failures_below_half"] == 1
+    assert summary["failures_below_half_boundary_jump_px"] == pytest.approx(30)
+    assert summary["failures_below_half_block_moving_after_150"] == 0.0

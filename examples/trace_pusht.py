@@ -1,0 +1,87 @@
+"""Trace what a Push-T (state) policy emits tick by tick, and summarise where its failures spend their ticks.
+
+    python examples/trace_pusht.py --checkpoint <work>/train/tdp/checkpoints/012000/pretrained_model \\
+        --seeds 50000 50060 [--overrides boundary_candidates=8,candidate_selection=nearest] [--out trace.json]
+
+Each episode runs clean from ``reset(seed)`` with the checkpoint loaded as ``lerobot-eval`` loads it
+(``PolicyDriver``: its processors and CLI-style overrides). Printed per policy: success, avg max reward, the share
+of ticks the agent stands still (< 1 px), the action's change per tick at chunk boundaries and inside chunks, and
+for the failures that never reach a reward of 0.5, the boundary jump and how often the block still moves after
+tick 150 (a pusher that wanders between plans moves but does not push).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_tdp.dagger import PolicyDriver
+from lerobot_tdp.envs.pusht import make_pusht_env, observation_to_frame
+
+STILL_PX = 1.0
+
+
+def trace_episode(driver: PolicyDriver, env, seed: int) -> dict:
+    obs, _ = env.reset(seed=seed)
+    driver.reset(seed)
+    actions, agent, block, rewards = [], [], [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = driver(observation_to_frame(obs))
+        obs, reward, terminated, truncated, _ = env.step(action)
+        sim = env.unwrapped
+        actions.append(action.tolist())
+        agent.append(list(sim.agent.position))
+        block.append([*sim.block.position, sim.block.angle])
+        rewards.append(float(reward))
+    return {"seed": seed, "actions": actions, "agent": agent, "block": block, "reward": rewards, "success": terminated}
+
+
+def summarise(episodes: list[dict], chunk: int) -> dict:
+    still, boundary_jump, inside_jump, stuck = [], [], [], []
+    for ep in episodes:
+        actions, agent, block = (np.array(ep[k]) for k in ("actions", "agent", "block"))
+        speed = np.linalg.norm(np.diff(agent, axis=0), axis=1)  # (T-1,) px per tick
+        jump = np.linalg.norm(np.diff(actions, axis=0), axis=1)  # (T-1,) change of the action
+        at_boundary = np.arange(1, len(actions)) % chunk == 0
+        still.append(float(np.mean(speed < STILL_PX)))
+        boundary_jump.append(float(jump[at_boundary].mean()))
+        inside_jump.append(float(jump[~at_boundary].mean()))
+        if not ep["success"] and max(ep["reward"]) < 0.5:
+            block_moves = np.linalg.norm(np.diff(block[:, :2], axis=0), axis=1)[150:] > 0.5
+            stuck.append((boundary_jump[-1], float(block_moves.mean()) if block_moves.size else 0.0))
+    success = np.array([ep["success"] for ep in episodes])
+    return {
+        "episodes": len(episodes),
+        "success": float(success.mean()),
+        "avg_max_reward": float(np.mean([max(ep["reward"]) for ep in episodes])),
+        "still_all": float(np.mean(still)),
+        "still_failures": float(np.mean(np.array(still)[~success])) if (~success).any() else None,
+        "boundary_jump_px": float(np.mean(boundary_jump)),
+        "inside_jump_px": float(np.mean(inside_jump)),
+        "failures_below_half": len(stuck),
+        "failures_below_half_boundary_jump_px": float(np.mean([s[0] for s in stuck])) if stuck else None,
+        "failures_below_half_block_moving_after_150": float(np.mean([s[1] for s in stuck])) if stuck else None,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", type=Path, required=True)
+    parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50060), metavar=("FIRST", "END"))
+    parser.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_candidates=8,k=2")
+    parser.add_argument("--out", type=Path, default=None, help="write every tick of every episode as JSON")
+    args = parser.parse_args()
+    driver = PolicyDriver(args.checkpoint, tuple(f"--{o}" for o in args.overrides.split(",") if o))
+    env = make_pusht_env("state")
+    episodes = [trace_episode(driver, env, seed) for seed in range(*args.seeds)]
+    if args.out:
+        args.out.write_text(json.dumps(episodes))
+    print(json.dumps(summarise(episodes, driver.policy.config.n_action_steps), indent=2))
+
+
+if __name__ == "__main__":
+    main()
