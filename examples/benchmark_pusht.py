@@ -119,6 +119,7 @@ VARIANTS = {
     "tdp_open_loop_stream": Variant("tdp", ["--policy.inference_mode=open_loop_stream"]),
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     "tdp_n_obs1": Variant("tdp_n_obs1"),
+    "tdp_n_obs1_ddim10": Variant("tdp_n_obs1", ["--policy.num_inference_steps=10"]),
     "tdp_sigma0_0.05": Variant("tdp_sigma0_0.05"),
     # tuning pass
     "tdp_sigma0_0.2": Variant("tdp_sigma0_0.2"),
@@ -189,6 +190,12 @@ COMPARISONS = [
     ("tdp_stream_only", "tdp", "disturbed"),
     *[(f"tdp_candidates{n}", "tdp", c) for n in CANDIDATES for c in ("clean", "disturbed")],
     *[(name, "tdp", c) for name in ("tdp_n_obs1", "tdp_sigma0_0.05") for c in ("clean", "disturbed")],
+    # the one-observation recipe (chosen on validation) against DP's variants and its own DDIM-10
+    *[
+        ("tdp_n_obs1", b, c)
+        for b in ("diffusion", "diffusion_n4", "diffusion_ddpm100", "tdp_n_obs1_ddim10", "tdp_ddim10")
+        for c in ("clean", "disturbed")
+    ],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),
