@@ -147,7 +147,7 @@ DEFAULT = [
     "tdp_open_loop_stream",
     "tdp_diffusion_only",
 ]
-LONG = ["tdp", "tdp_ddim10", "diffusion", "diffusion_n4", "diffusion_ddpm100"]
+LONG = ["tdp", "tdp_ddim10", "diffusion", "diffusion_n4", "diffusion_ddpm100", "tdp_n_obs1", "tdp_n_obs1_ddim10"]
 # (a, b, condition) reported as paired differences on the same seeds.
 COMPARISONS = [
     ("tdp", "diffusion", "clean"),
