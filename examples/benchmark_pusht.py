@@ -85,6 +85,8 @@ RUNS = {
     # two positions, the tactile task's remedy against copycat), and a narrower tube (σ0 = 0.2 lost on the 6k tier)
     "tdp_n_obs1": Run("tdp", ["--policy.n_obs_steps=1"]),
     "tdp_sigma0_0.05": Run("tdp", ["--policy.sigma0=0.05"]),
+    # DP given the same lever (its matched n_obs_steps=2 comes first in its arguments; the later flag wins)
+    "diffusion_n_obs1": Run("diffusion", ["--policy.n_obs_steps=1"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -120,6 +122,11 @@ VARIANTS = {
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     "tdp_n_obs1": Variant("tdp_n_obs1"),
     "tdp_n_obs1_ddim10": Variant("tdp_n_obs1", ["--policy.num_inference_steps=10"]),
+    "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
+    "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+    "diffusion_n_obs1_ddpm100": Variant(
+        "diffusion_n_obs1", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]
+    ),
     "tdp_sigma0_0.05": Variant("tdp_sigma0_0.05"),
     # tuning pass
     "tdp_sigma0_0.2": Variant("tdp_sigma0_0.2"),
@@ -190,6 +197,19 @@ COMPARISONS = [
     ("tdp_stream_only", "tdp", "disturbed"),
     *[(f"tdp_candidates{n}", "tdp", c) for n in CANDIDATES for c in ("clean", "disturbed")],
     *[(name, "tdp", c) for name in ("tdp_n_obs1", "tdp_sigma0_0.05") for c in ("clean", "disturbed")],
+    # DP with one observation step against DP with two, and against TDP with one
+    *[
+        (a, b, c)
+        for a, b in (
+            ("diffusion_n_obs1", "diffusion"),
+            ("diffusion_n_obs1_n4", "diffusion_n4"),
+            ("diffusion_n_obs1_ddpm100", "diffusion_ddpm100"),
+            ("tdp_n_obs1", "diffusion_n_obs1"),
+            ("tdp_n_obs1", "diffusion_n_obs1_n4"),
+            ("tdp_n_obs1", "diffusion_n_obs1_ddpm100"),
+        )
+        for c in ("clean", "disturbed")
+    ],
     # the one-observation recipe (chosen on validation) against DP's variants and its own DDIM-10
     *[
         ("tdp_n_obs1", b, c)
