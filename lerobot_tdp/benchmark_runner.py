@@ -157,13 +157,16 @@ class BenchmarkSpec:
 # Min-max on the environment state for both policies (LeRobot's DP preset uses it for Push-T's keypoints too).
 NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
 DP_HORIZON = ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
+# TDP at the paper's two observations, what every committed benchmark row was trained with: TDPConfig's default is
+# one since 2026-12-22 (state Push-T, README), and a run that wants one says so with a later --policy.n_obs_steps=1.
+TDP_HISTORY = ["--policy.n_obs_steps=2"]
 
 
 def matched_train_args(run: Run, tier: Tier) -> list[str]:
-    """What every spec gives both policies: the same normalisation, and LeRobot's DP at the horizon TDP streams
-    over (16 predicted, 8 executed, 2 observations; LeRobot's default is 64 / 32)."""
+    """What every spec gives both policies: the same normalisation, two observations each, and LeRobot's DP at the
+    horizon TDP streams over (16 predicted, 8 executed; LeRobot's default is 64 / 32)."""
     args = [f"--policy.normalization_mapping={NORMALIZATION}"]
-    return args + DP_HORIZON if run.policy_type == "diffusion" else args
+    return args + (DP_HORIZON if run.policy_type == "diffusion" else TDP_HISTORY)
 
 
 def train_args(spec: BenchmarkSpec, run: Run, tier: Tier, data: Path, out: Path) -> list[str]:
@@ -207,8 +210,8 @@ def train(spec: BenchmarkSpec, name: str, tier: Tier, data: Path, work: Path) ->
     # A finished run is reused only for the flags it was trained with (paths aside: a moved work dir is fine;
     # runs recorded before the flags were stored are reused as they are).
     recorded = json.loads(stats_path.read_text()).get("train_args") if stats_path.exists() else None
-    if recorded is not None and _budget_flags(recorded) != _budget_flags(args):
-        changed = sorted(set(_budget_flags(recorded)) ^ set(_budget_flags(args)))
+    changed = _changed_flags(recorded, args, final) if recorded is not None else []
+    if changed:
         raise ValueError(
             f"Run '{name}' in {out} was trained with other flags than the spec gives now (differing: {changed}). "
             "Move or delete that run directory and its .json / .log to train it again, or name the new run."
@@ -246,8 +249,42 @@ def weights_digest(checkpoint: Path) -> str | None:
     return weights_sha256(checkpoint) if (checkpoint / "model.safetensors").is_file() else None
 
 
-def _budget_flags(args: list[str]) -> list[str]:
-    return [a for a in args if not a.startswith(("--dataset.root=", "--output_dir="))]
+def _budget_flags(args: list[str]) -> dict[str, str | None]:
+    """``--key=value`` flags as {key: value}, the last one of a key winning (as in the CLI), paths left out."""
+    flags = {}
+    for a in args:
+        if not a.startswith(("--dataset.root=", "--output_dir=")):
+            key, sep, value = a.partition("=")
+            flags[key] = value if sep else None
+    return flags
+
+
+def _changed_flags(recorded: list[str], args: list[str], checkpoint: Path) -> list[str]:
+    """The flags on which a finished run's ``recorded`` command and the spec's ``args`` differ, less the policy
+    flags the spec adds that the run's saved config already holds (a default the spec now states, e.g. TDP's
+    ``n_obs_steps=2`` pinned when the default became 1): those trained the same policy."""
+    old, new = _budget_flags(recorded), _budget_flags(args)
+    saved_path = checkpoint / "config.json"
+    saved = json.loads(saved_path.read_text()) if saved_path.is_file() else {}
+    changed = set()
+    for key in old.keys() | new.keys():
+        if old.get(key) == new.get(key):
+            continue
+        if key not in old and _saved_value_is(saved, key, new[key]):
+            continue
+        changed |= {f"{key}={flags[key]}" for flags in (old, new) if key in flags}
+    return sorted(changed)
+
+
+def _saved_value_is(policy_config: dict, key: str, value: str | None) -> bool:
+    field_name = key.removeprefix("--policy.")
+    if field_name == key or "." in field_name or field_name not in policy_config or value is None:
+        return False
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    return policy_config[field_name] == parsed
 
 
 def checkpoint_minutes(train_log: str) -> dict[int, float]:

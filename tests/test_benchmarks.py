@@ -513,6 +513,28 @@ def test_a_finished_run_is_reused_only_with_the_flags_it_was_trained_with(tmp_pa
     assert len(calls) == 1 and benchmark_runner.checkpoint_dir(tmp_path / "work" / "train" / "tdp", 4).exists()
 
 
+def test_a_run_is_reused_when_the_spec_states_a_default_its_saved_config_holds(tmp_path):
+    from lerobot_tdp.benchmark_runner import _changed_flags
+
+    checkpoint = tmp_path / "pretrained_model"
+    checkpoint.mkdir()
+    (checkpoint / "config.json").write_text(json.dumps({"type": "tdp", "n_obs_steps": 2, "sigma0": 0.1}))
+    recorded = ["--policy.type=tdp", "--steps=10", "--output_dir=/old"]
+    # TDP_HISTORY pinned after the default moved: the run was trained with two observations, so it is the same run
+    assert _changed_flags(recorded, [*recorded[:2], "--policy.n_obs_steps=2", "--output_dir=/new"], checkpoint) == []
+    # ... the later of two flags wins, as in the CLI
+    assert _changed_flags(recorded, [*recorded, "--policy.n_obs_steps=1", "--policy.n_obs_steps=2"], checkpoint) == []
+    assert _changed_flags(recorded, [*recorded, "--policy.n_obs_steps=2", "--policy.n_obs_steps=1"], checkpoint) == [
+        "--policy.n_obs_steps=1"
+    ]
+    # a value the saved config does not hold, a changed value and a dropped flag are changes
+    assert _changed_flags(recorded, [*recorded, "--policy.sigma0=0.2"], checkpoint) == ["--policy.sigma0=0.2"]
+    assert _changed_flags(recorded, ["--policy.type=tdp", "--steps=20"], checkpoint) == ["--steps=10", "--steps=20"]
+    assert _changed_flags([*recorded, "--policy.sigma0=0.1"], recorded, checkpoint) == ["--policy.sigma0=0.1"]
+    # ... and without a saved config nothing is taken on trust
+    assert _changed_flags(recorded, [*recorded, "--policy.n_obs_steps=2"], tmp_path) == ["--policy.n_obs_steps=2"]
+
+
 def test_cached_evaluation_is_reused_only_for_the_same_command(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
