@@ -84,6 +84,21 @@ def test_action_inside_a_chunk_responds_to_the_current_observation():
     assert first.shape == (2, 2)
 
 
+@pytest.mark.parametrize("n_obs_steps", [1, 2])
+def test_only_the_last_n_obs_steps_observations_condition_an_action(n_obs_steps):
+    policy = _policy(n_obs_steps=n_obs_steps, inference_mode="diffusion_only")
+    noise = torch.randn(2, 2, generator=torch.Generator().manual_seed(0))
+    actions = []
+    for first_seed in (0, 1):  # two episodes that differ only in their first observation
+        policy.reset()
+        policy.select_action(_obs(policy, seed=first_seed), noise=noise)
+        actions.append(policy.select_action(_obs(policy, seed=2), noise=noise))
+    if n_obs_steps == 1:
+        torch.testing.assert_close(actions[0], actions[1])
+    else:
+        assert not torch.allclose(actions[0], actions[1])
+
+
 def test_batched_environments_match_single_environment_rollouts():
     policy = _policy(n_action_steps=3)
     noise = torch.randn(3, 2, generator=torch.Generator().manual_seed(0))
