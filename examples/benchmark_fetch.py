@@ -28,7 +28,12 @@ TIERS = {
         episode_length=100,
     ),
 }
-RUNS = {"tdp": Run("tdp"), "diffusion": Run("diffusion")}
+RUNS = {
+    "tdp": Run("tdp"),  # the paper's two observations (matched_train_args), as every committed row
+    "diffusion": Run("diffusion"),
+    # TDPConfig's default since 2026-12-22 (chosen on state Push-T): one observation step (validation first)
+    "tdp_n_obs1": Run("tdp", ["--policy.n_obs_steps=1"]),
+}
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 VARIANTS = {
     "tdp": Variant("tdp"),
@@ -37,6 +42,7 @@ VARIANTS = {
     "diffusion": Variant("diffusion", DP_DDIM10),
     # Re-planning every 4 ticks instead of 8: the usual lever for a chunked policy's reactivity.
     "diffusion_n4": Variant("diffusion", [*DP_DDIM10, "--policy.n_action_steps=4"]),
+    "tdp_n_obs1": Variant("tdp_n_obs1"),
 }
 COMPARISONS = [
     ("tdp", "diffusion", "clean"),
@@ -46,6 +52,8 @@ COMPARISONS = [
     ("tdp_warm_start", "tdp", "clean"),
     ("tdp_warm_start", "tdp", "disturbed"),
     ("tdp", "tdp_ddim10", "clean"),
+    ("tdp_n_obs1", "tdp", "clean"),
+    ("tdp_n_obs1", "tdp", "disturbed"),
 ]
 
 
