@@ -31,7 +31,7 @@ TIERS = {
 RUNS = {
     "tdp": Run("tdp"),  # the paper's two observations (matched_train_args), as every committed row
     "diffusion": Run("diffusion"),
-    # TDPConfig's default since 2026-12-22 (chosen on state Push-T): one observation step (validation first)
+    # one observation step, state Push-T's recipe (validation seeds: worse here, README)
     "tdp_n_obs1": Run("tdp", ["--policy.n_obs_steps=1"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]

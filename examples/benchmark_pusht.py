@@ -70,8 +70,7 @@ IMAGE_TIERS = {
 
 IMAGE_DEFAULT = ["tdp", "diffusion"]
 
-# trained runs: the policy type and its own flags. Every run gets the same data and budget, and both policies two
-# observations (matched_train_args), TDP's paper recipe and every committed row's; `tdp_n_obs1` is TDPConfig's default.
+# trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
     "diffusion": Run("diffusion"),

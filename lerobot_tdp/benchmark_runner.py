@@ -157,8 +157,8 @@ class BenchmarkSpec:
 # Min-max on the environment state for both policies (LeRobot's DP preset uses it for Push-T's keypoints too).
 NORMALIZATION = '{"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}'
 DP_HORIZON = ["--policy.horizon=16", "--policy.n_action_steps=8", "--policy.n_obs_steps=2"]
-# TDP at the paper's two observations, what every committed benchmark row was trained with: TDPConfig's default is
-# one since 2026-12-22 (state Push-T, README), and a run that wants one says so with a later --policy.n_obs_steps=1.
+# TDP at the paper's two observations, stated as DP's are: a spec's rows then do not depend on TDPConfig's default,
+# and a run that wants one step says so with a later --policy.n_obs_steps=1 (the CLI keeps the last).
 TDP_HISTORY = ["--policy.n_obs_steps=2"]
 
 
@@ -262,7 +262,7 @@ def _budget_flags(args: list[str]) -> dict[str, str | None]:
 def _changed_flags(recorded: list[str], args: list[str], checkpoint: Path) -> list[str]:
     """The flags on which a finished run's ``recorded`` command and the spec's ``args`` differ, less the policy
     flags the spec adds that the run's saved config already holds (a default the spec now states, e.g. TDP's
-    ``n_obs_steps=2`` pinned when the default became 1): those trained the same policy."""
+    ``n_obs_steps=2`` of ``TDP_HISTORY``): those trained the same policy."""
     old, new = _budget_flags(recorded), _budget_flags(args)
     saved_path = checkpoint / "config.json"
     saved = json.loads(saved_path.read_text()) if saved_path.is_file() else {}

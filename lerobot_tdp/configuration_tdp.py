@@ -45,11 +45,10 @@ class TDPConfig(PreTrainedConfig):
     """
 
     # --- Inputs / outputs -----------------------------------------------------------------------------
-    # Number of observations (current one and the ones before it) the networks are conditioned on. One, not the
-    # paper's two (`--policy.n_obs_steps=2`): on state Push-T one step was +12 / +14 success points clean /
-    # disturbed over two on validation seeds, and the tactile task needs it against copycat (README). Two positions
-    # of the agent carry its velocity, which mirrors the last action the policy can then copy.
-    n_obs_steps: int = 1
+    # Number of observations (current one and the ones before it) the networks are conditioned on; the paper's
+    # two. Measured per task (README): one step is better on state Push-T (+12 / +14 success points clean /
+    # disturbed, validation seeds) and on the tactile task (against copycat), two on Fetch (-12 for one step).
+    n_obs_steps: int = 2
     # Prediction horizon H_p: a demonstration chunk of H_p actions spans trajectory time τ ∈ [0, 1], so one
     # control tick advances τ by Δτ = 1 / (H_p - 1). Unlike Diffusion Policy's `horizon`, nothing predicts H_p
     # actions here (TDP generates one action and streams it): H_p only sets Δτ, i.e. how far the tube has

@@ -10,15 +10,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 
 from lerobot_tdp import TDPConfig
 
-# Unit tests keep two observations (the paper's): the history path (queues, per-step features) stays exercised.
-SMALL = {
-    "down_dims": (32, 64),
-    "diffusion_step_embed_dim": 16,
-    "tau_embed_dim": 16,
-    "n_groups": 8,
-    "n_obs_steps": 2,
-    "device": "cpu",
-}
+SMALL = {"down_dims": (32, 64), "diffusion_step_embed_dim": 16, "tau_embed_dim": 16, "n_groups": 8, "device": "cpu"}
 
 STATE_FEATURES = {
     "observation.state": PolicyFeature(FeatureType.STATE, (2,)),

@@ -9,10 +9,9 @@ from .conftest import STATE_FEATURES, TACTILE_FEATURES, small_config
 
 def test_defaults_follow_the_paper():
     cfg = TDPConfig(device="cpu")
-    assert (cfg.horizon, cfg.n_action_steps) == (16, 8)
-    assert cfg.n_obs_steps == 1  # the measured exception: the paper's two is one flag away
-    assert cfg.observation_delta_indices == [0]
-    assert TDPConfig(device="cpu", n_obs_steps=2).observation_delta_indices == [-1, 0]
+    assert (cfg.n_obs_steps, cfg.horizon, cfg.n_action_steps) == (2, 16, 8)
+    assert cfg.observation_delta_indices == [-1, 0]
+    assert TDPConfig(device="cpu", n_obs_steps=1).observation_delta_indices == [0]
     assert (cfg.num_train_timesteps, cfg.beta_schedule, cfg.prediction_type) == (100, "squaredcos_cap_v2", "epsilon")
     assert cfg.clip_sample and cfg.num_inference_steps == 2
     assert cfg.type == "tdp"
