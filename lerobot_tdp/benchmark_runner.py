@@ -249,7 +249,7 @@ def weights_digest(checkpoint: Path) -> str | None:
     return weights_sha256(checkpoint) if (checkpoint / "model.safetensors").is_file() else None
 
 
-def _budget_flags(args: list[str]) -> dict[str, str | None]:
+def _flags_by_key(args: list[str]) -> dict[str, str | None]:
     """``--key=value`` flags as {key: value}, the last one of a key winning (as in the CLI), paths left out."""
     flags = {}
     for a in args:
@@ -263,7 +263,7 @@ def _changed_flags(recorded: list[str], args: list[str], checkpoint: Path) -> li
     """The flags on which a finished run's ``recorded`` command and the spec's ``args`` differ, less the policy
     flags the spec adds that the run's saved config already holds (a default the spec now states, e.g. TDP's
     ``n_obs_steps=2`` of ``TDP_HISTORY``): those trained the same policy."""
-    old, new = _budget_flags(recorded), _budget_flags(args)
+    old, new = _flags_by_key(recorded), _flags_by_key(args)
     saved_path = checkpoint / "config.json"
     saved = json.loads(saved_path.read_text()) if saved_path.is_file() else {}
     changed = set()
