@@ -5,7 +5,7 @@ through the real CLIs (``lerobot_tdp.benchmark_runner`` does the work; this file
     python examples/benchmark_pusht.py --tier=cpu_long       # 12k steps, curves at 3k / 6k, 200 seeds (resumable)
     python examples/benchmark_pusht.py --tier=cpu_long --policies=tdp,tdp_ddim10   # ... or one policy per session,
     python examples/benchmark_pusht.py --tier=cpu_long --policies=diffusion,diffusion_n4,diffusion_ddpm100  # merged
-    python examples/benchmark_pusht.py --obs=image --tier=cpu  # image Push-T (96×96, one ResNet-18 per camera)
+    python examples/benchmark_pusht.py --obs=image --tier=cpu --jobs=2  # image Push-T (96×96, a ResNet-18 per camera)
     python examples/benchmark_pusht.py --tier=gpu            # paper widths, sized for ~10 min on one H100-class GPU
     python examples/benchmark_pusht.py --tier=smoke          # a minute; what the test suite runs
     python examples/benchmark_pusht.py --seeds=validation --policies=...   # choose options on seeds 50000+
@@ -59,16 +59,22 @@ TIERS = {
         num_workers=8,
     ),
 }
-# The image tier: the same demos and schedule, the budget of two CPU cores (ResNet-18 per camera, crop 84). Sized
-# from a probe on 2 cores (README, image Push-T): a training step at batch 32 takes 1.78 s for TDP and 1.87 s for DP,
-# so 1,500 steps are ~45 + ~47 min, leaving ~55 min of the 2.5 h for collection (3 min) and the evaluations.
+# The image tiers: the same demos and schedule, the budget of two CPU cores (ResNet-18 per camera, crop 84).
+# cpu_1500 is the first one (2026-12-18), two observation steps: a step at batch 32 took 1.78 s (TDP) and 1.87 s
+# (DP) alone, so 1,500 steps were all 2.5 h allowed, and neither policy learned to push. One observation step
+# (TDP's recipe on state Push-T, within noise for DP there) halves the ResNet's frames per sample: side by side, one
+# core each, a step takes 1.02 s (TDP) and 1.15 s (DP), so cpu trains 5,000 steps (~100 min with --jobs=2)
+# and fits collection (3 min) and the four evaluations (~16 min, two at a time) inside the 2.5 h.
+IMAGE_CPU = Tier(episodes=100, steps=5000, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100)
 IMAGE_TIERS = {
     "smoke": TIERS["smoke"],
-    "cpu": Tier(episodes=100, steps=1500, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100),
+    "cpu": replace(IMAGE_CPU, save_every=2500),
+    "cpu_1500": replace(IMAGE_CPU, steps=1500),
     "gpu": replace(TIERS["gpu"], steps=6000, batch_size=128),  # the state tier's, fewer and smaller steps
 }
 
-IMAGE_DEFAULT = ["tdp", "diffusion"]
+# The two policies the image tiers compare, both with one observation step (cpu_1500 ran tdp and diffusion).
+IMAGE_DEFAULT = ["tdp_n_obs1", "diffusion_n_obs1"]
 
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {

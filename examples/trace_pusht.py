@@ -1,4 +1,4 @@
-"""Trace what a Push-T (state) policy emits tick by tick, and summarise where its failures spend their ticks.
+"""Trace what a Push-T policy (state or image) emits tick by tick, and summarise where its failures spend their ticks.
 
     python examples/trace_pusht.py --checkpoint <work>/train/tdp/checkpoints/012000/pretrained_model \\
         --seeds 50000 50060 [--overrides boundary_candidates=8,candidate_selection=nearest] [--out trace.json]
@@ -8,6 +8,13 @@ Each episode runs clean from ``reset(seed)`` with the checkpoint loaded as ``ler
 of ticks the agent stands still (< 1 px), the action's change per tick at chunk boundaries and inside chunks, and
 for the failures that never reach a reward of 0.5, the boundary jump and how often the block still moves after
 tick 150 (a pusher that wanders between plans moves but does not push).
+
+    python examples/trace_pusht.py --hold_still --seeds 100000 100100 \\
+        --compare_with examples/results/pusht_image_cpu.json
+
+``--hold_still`` runs no policy: the agent is held where it starts, which scores the T's overlap at reset. With
+``--compare_with`` a benchmark results file on the same seeds gets, per policy, its clean avg max reward above
+holding still and how many episodes beat it by more than 0.05 and 0.2 (whether a policy pushes at all).
 """
 
 from __future__ import annotations
@@ -40,6 +47,38 @@ def trace_episode(driver: PolicyDriver, env, seed: int) -> dict:
     return {"seed": seed, "actions": actions, "agent": agent, "block": block, "reward": rewards, "success": terminated}
 
 
+def hold_still_episode(env, seed: int) -> dict:
+    obs, _ = env.reset(seed=seed)
+    start = np.asarray(obs["agent_pos"], dtype=np.float32)  # the action is the agent's target position
+    rewards, terminated, truncated = [], False, False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, _ = env.step(start)
+        rewards.append(float(reward))
+    return {"seed": seed, "max_reward": max(rewards), "success": terminated}
+
+
+def gains_over(baseline: list[float], results: dict) -> dict:
+    """Per policy of a benchmark ``results`` file: how far its clean episodes' max rewards rise above
+    ``baseline``'s, seed by seed (both from the same first seed; the disturbed episodes' kicks move the block, so a
+    clean baseline does not rate them)."""
+    held = np.array(baseline)  # (N,)
+    gains = {}
+    for name, entry in results["policies"].items():
+        if "clean" not in entry:
+            continue
+        reached = np.array(entry["clean"]["episodes"]["max_reward"])  # (M,)
+        if len(reached) != len(held):
+            raise ValueError(f"{name}: {len(reached)} clean episodes, but the baseline ran {len(held)} seeds")
+        gain = reached - held  # (N,)
+        gains[name] = {
+            "avg_max_reward": float(reached.mean()),
+            "gain_over_holding_still": float(gain.mean()),
+            "episodes_gaining_over_0.05": int((gain > 0.05).sum()),
+            "episodes_gaining_over_0.2": int((gain > 0.2).sum()),
+        }
+    return gains
+
+
 def summarise(episodes: list[dict], chunk: int) -> dict:
     still, boundary_jump, inside_jump, stuck = [], [], [], []
     for ep in episodes:
@@ -70,13 +109,29 @@ def summarise(episodes: list[dict], chunk: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--checkpoint", type=Path, required=True)
+    parser.add_argument("--checkpoint", type=Path, default=None, help="the policy to trace (not with --hold_still)")
+    parser.add_argument("--hold_still", action="store_true", help="run no policy: hold the agent where it starts")
+    parser.add_argument("--compare_with", type=Path, default=None, help="with --hold_still: a results file to rate")
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50060), metavar=("FIRST", "END"))
     parser.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_candidates=8,k=2")
     parser.add_argument("--out", type=Path, default=None, help="write every tick of every episode as JSON")
     args = parser.parse_args()
+    if args.hold_still == (args.checkpoint is not None):
+        parser.error("give either --checkpoint or --hold_still")
+    if args.compare_with and not args.hold_still:
+        parser.error("--compare_with rates a results file against --hold_still")
+    if args.hold_still:
+        env = make_pusht_env("state")
+        held = [hold_still_episode(env, seed) for seed in range(*args.seeds)]
+        rewards = [ep["max_reward"] for ep in held]
+        summary = {"episodes": len(held), "success": float(np.mean([ep["success"] for ep in held]))}
+        summary["avg_max_reward"] = float(np.mean(rewards))
+        if args.compare_with:
+            summary["policies"] = gains_over(rewards, json.loads(args.compare_with.read_text()))
+        print(json.dumps(summary, indent=2))
+        return
     driver = PolicyDriver(args.checkpoint, tuple(f"--{o}" for o in args.overrides.split(",") if o))
-    env = make_pusht_env("state")
+    env = make_pusht_env("image" if driver.image_keys else "state")  # what the checkpoint was trained on
     episodes = [trace_episode(driver, env, seed) for seed in range(*args.seeds)]
     if args.out:
         args.out.write_text(json.dumps(episodes))

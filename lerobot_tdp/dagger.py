@@ -56,6 +56,7 @@ class PolicyDriver:
         self.policy = get_policy_class(config.type).from_pretrained(policy_path, config=config).eval()
         self.preprocessor, self.postprocessor = make_pre_post_processors(config, pretrained_path=str(policy_path))
         self.input_keys = list(config.input_features)
+        self.image_keys = set(config.image_features)  # observation.image, observation.images.<camera>
 
     def reset(self, seed: int) -> None:
         import torch
@@ -73,7 +74,7 @@ class PolicyDriver:
         batch = {}
         for key in self.input_keys:
             value = torch.from_numpy(np.asarray(frame[key]))
-            if ".images." in key:  # HWC uint8 → CHW float in [0, 1], as LeRobot's env conversion does
+            if key in self.image_keys:  # HWC uint8 → CHW float in [0, 1], as LeRobot's env conversion does
                 value = value.permute(2, 0, 1).float() / 255.0
             batch[key] = value[None]
         with torch.inference_mode():

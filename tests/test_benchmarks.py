@@ -195,7 +195,8 @@ def _load_example(name):
 
 def test_pusht_benchmark_default_policies_per_observation_and_tier():
     bench = _load_example("benchmark_pusht")
-    assert bench.with_default_policies("image", ["--tier=cpu"]) == ["--tier=cpu", "--policies=tdp,diffusion"]
+    image = bench.with_default_policies("image", ["--tier=cpu"])
+    assert image == ["--tier=cpu", "--policies=tdp_n_obs1,diffusion_n_obs1"]
     long = bench.with_default_policies("state", ["--tier=cpu_long"])
     assert long == ["--tier=cpu_long", "--policies=" + ",".join(bench.LONG)]
     assert bench.with_default_policies("state", ["--tier=cpu"]) == ["--tier=cpu"]  # the spec's own defaults
@@ -1131,3 +1132,26 @@ def test_pusht_trace_summary_finds_a_stalled_agent_and_the_boundary_jumps():
     assert summary["failures_below_half"] == 1
     assert summary["failures_below_half_boundary_jump_px"] == pytest.approx(30)
     assert summary["failures_below_half_block_moving_after_150"] == 0.0
+
+
+def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by_seed():
+    trace = _load_example("trace_pusht")
+    from lerobot_tdp.envs.pusht import make_pusht_env
+
+    env = make_pusht_env("state")
+    held = trace.hold_still_episode(env, seed=100000)
+    env.reset(seed=100000)
+    assert not held["success"] and held["max_reward"] == pytest.approx(env.unwrapped._get_coverage() / 0.95, abs=0.01)
+    baseline = [0.1, 0.2, 0.3]
+    results = {
+        "policies": {
+            "pushes": {"clean": {"episodes": {"max_reward": [0.5, 0.2, 0.6]}}, "disturbed": {}},
+            "wanders": {"clean": {"episodes": {"max_reward": [0.12, 0.1, 0.3]}}},
+        }
+    }
+    gains = trace.gains_over(baseline, results)
+    assert gains["pushes"]["gain_over_holding_still"] == pytest.approx(0.7 / 3)
+    assert gains["pushes"]["episodes_gaining_over_0.05"] == 2 and gains["pushes"]["episodes_gaining_over_0.2"] == 2
+    assert gains["wanders"]["episodes_gaining_over_0.05"] == 0 and gains["wanders"]["gain_over_holding_still"] < 0
+    with pytest.raises(ValueError, match="wanders: 3 clean episodes, but the baseline ran 2 seeds"):
+        trace.gains_over(baseline[:2], {"policies": {"wanders": results["policies"]["wanders"]}})

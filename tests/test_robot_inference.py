@@ -136,3 +136,56 @@ def test_policy_server_serves_tdp_chunks(checkpoint, tmp_path, monkeypatch):
     chunks = torch.stack(chunks)  # (3, 4, 2)
     assert torch.isfinite(chunks).all() and (chunks[:, 0].abs() <= 1.0 + 1e-5).all()  # chunk starts: DDIM samples
     assert not torch.allclose(chunks[0], chunks[1]), "different observations must give different chunks"
+
+
+def test_policy_driver_converts_push_t_frames_as_lerobot_eval_does(tmp_path):
+    """PolicyDriver (DAgger collection, examples/trace_pusht.py) gets gym frames: its one camera is
+    ``observation.image`` on image Push-T, HWC uint8, and must reach the policy as lerobot-eval's CHW in [0, 1]."""
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    from lerobot_tdp.dagger import PolicyDriver
+
+    config = TDPConfig(
+        input_features={
+            "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(2,)),
+            "observation.image": PolicyFeature(type=FeatureType.VISUAL, shape=(3, 64, 64)),
+        },
+        output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(2,))},
+        crop_shape=(56, 56),
+        spatial_softmax_num_keypoints=8,
+        n_action_steps=4,
+        **SMALL,
+    )
+    stats = {
+        "observation.state": STATS["observation.state"],
+        "observation.image": STATS["observation.images.front"],
+        "action": STATS["action"],
+    }
+    torch.manual_seed(0)
+    policy = TDPPolicy(config)
+    pre, post = make_tdp_pre_post_processors(config, stats)
+    for thing in (policy, pre, post):
+        thing.save_pretrained(tmp_path)
+    rng = np.random.default_rng(0)
+    frames = [
+        {
+            "observation.state": rng.uniform(-1, 1, 2).astype(np.float32),
+            "observation.image": rng.integers(0, 255, (64, 64, 3), dtype=np.uint8),
+        }
+        for _ in range(3)
+    ]
+    driver = PolicyDriver(tmp_path)
+    driver.reset(seed=7)
+    driven = [driver(frame) for frame in frames]
+    reference = TDPPolicy.from_pretrained(tmp_path).eval()
+    torch.manual_seed(7)
+    reference.reset()
+    for frame, action in zip(frames, driven, strict=True):
+        batch = {
+            "observation.state": torch.from_numpy(frame["observation.state"])[None],
+            "observation.image": torch.from_numpy(frame["observation.image"]).permute(2, 0, 1)[None].float() / 255,
+        }
+        with torch.inference_mode():
+            expected = post(reference.select_action(pre(batch)))[0].numpy()
+        assert action.shape == (2,) and action.dtype == np.float32
+        np.testing.assert_allclose(action, expected, atol=1e-5)
