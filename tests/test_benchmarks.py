@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -1155,3 +1156,16 @@ def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by
     assert gains["wanders"]["episodes_gaining_over_0.05"] == 0 and gains["wanders"]["gain_over_holding_still"] < 0
     with pytest.raises(ValueError, match="wanders: 3 clean episodes, but the baseline ran 2 seeds"):
         trace.gains_over(baseline[:2], {"policies": {"wanders": results["policies"]["wanders"]}})
+
+
+def test_the_encoder_probe_scores_features_that_hold_the_block_near_1_and_noise_near_0():
+    probe = _load_example("probe_pusht_encoder")
+    rng = np.random.default_rng(0)
+    block = rng.uniform(0, 512, (400, 16))  # (N, 16) keypoints
+    train = np.arange(400) < 280
+    mixed = block @ rng.normal(size=(16, 64)) + rng.normal(0, 1e-3, (400, 64))  # (N, 64): a linear view of the block
+    assert probe.ridge_r2(mixed, block, train) > 0.99
+    noise = rng.normal(size=(400, 64))  # (N, 64): nothing of the block
+    assert -0.1 < probe.ridge_r2(noise, block, train) < 0.05
+    with pytest.raises(ValueError, match="no camera encoder known for policy type 'act'"):
+        probe.camera_encoder(SimpleNamespace(config=SimpleNamespace(type="act")))

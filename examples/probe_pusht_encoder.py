@@ -1,0 +1,137 @@
+"""Does an image Push-T policy's camera encoder see the T? A linear probe from its features to the block.
+
+    python examples/probe_pusht_encoder.py --checkpoint CKPT [--checkpoint CKPT ...] [--seeds 50000 50040]
+
+The expert's episodes on unseen seeds give frames whose block pose is known: the same seed's state episode gives
+the block's 8 keypoints tick by tick (the expert and the physics are deterministic, which the script checks on the
+agent's positions). Each checkpoint's camera encoder, in eval mode (centre crop), encodes every frame normalised by
+the checkpoint's own pre-processor: what its denoiser and field are conditioned on. A ridge regression fitted on
+the first 70 % of the episodes predicts the keypoints of the others; printed per checkpoint, beside the same
+encoder untrained (freshly initialised from the same config): the held-out R² of the block's keypoints (1: the
+features place the block exactly; 0: no better than its mean position) and of the agent's position.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lerobot_tdp.envs.pusht import PushTTask
+
+IMAGE_KEY = "observation.image"
+TRAIN_SHARE = 0.7
+
+
+def expert_frames(seeds: range) -> dict[str, np.ndarray]:
+    """Frames of the expert's episodes: images (N, 96, 96, 3), agent xy (N, 2), block keypoints (N, 16), episode
+    index (N,)."""
+    task = PushTTask()
+    images, agents, blocks, episode = [], [], [], []
+    for i, seed in enumerate(seeds):
+        seen = task.run_expert_episode("image", seed).frames
+        state = task.run_expert_episode("state", seed).frames
+        seen_agent = np.stack([f["observation.state"] for f in seen])
+        state_agent = np.stack([f["observation.state"] for f in state])
+        if seen_agent.shape != state_agent.shape or not np.allclose(seen_agent, state_agent, atol=1e-4):
+            raise RuntimeError(f"seed {seed}: the image and state episodes differ; the block pose is unknown")
+        images += [f[IMAGE_KEY] for f in seen]
+        agents.append(seen_agent)
+        blocks += [f["observation.environment_state"] for f in state]
+        episode += [i] * len(seen)
+    return {
+        "images": np.stack(images),
+        "agent": np.concatenate(agents),
+        "block": np.stack(blocks),
+        "episode": np.array(episode),
+    }
+
+
+ALPHAS = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
+
+
+def _ridge_fit_r2(x: np.ndarray, targets: np.ndarray, fit: np.ndarray, score: np.ndarray, alpha: float) -> float:
+    """R² on the ``score`` rows (pooled over the columns) of a ridge fitted on the ``fit`` rows of the
+    standardised features ``x`` (N, F + 1, the last column the intercept)."""
+    y_mean = targets[fit].mean(0)
+    gram = x[fit].T @ x[fit] + alpha * np.eye(x.shape[1])
+    weights = np.linalg.solve(gram, x[fit].T @ (targets[fit] - y_mean))  # (F + 1, T)
+    residual = targets[score] - y_mean - x[score] @ weights
+    return float(1 - (residual**2).sum() / ((targets[score] - y_mean) ** 2).sum())
+
+
+def ridge_r2(features: np.ndarray, targets: np.ndarray, train: np.ndarray) -> float:
+    """Held-out R² of a ridge regression from ``features`` (N, F) to ``targets`` (N, T) fitted on the ``train``
+    rows; its strength is chosen on the last quarter of the training rows (rows in episode order)."""
+    mean, std = features[train].mean(0), features[train].std(0) + 1e-6
+    x = np.concatenate([(features - mean) / std, np.ones((len(features), 1))], axis=1)  # (N, F + 1)
+    rows = np.flatnonzero(train)
+    inner = np.zeros(len(x), dtype=bool)
+    inner[rows[: int(0.75 * len(rows))]] = True
+    held = train & ~inner
+    alpha = max(ALPHAS, key=lambda a: _ridge_fit_r2(x, targets, inner, held, a))
+    return _ridge_fit_r2(x, targets, train, ~train, alpha)
+
+
+def camera_encoder(policy) -> torch.nn.Module:
+    """The module that turns one camera frame into the features the policy is conditioned on."""
+    if policy.config.type == "tdp":
+        return policy.model.encoder.image_encoders[IMAGE_KEY.replace(".", "__")]
+    if policy.config.type == "diffusion":
+        return policy.diffusion.rgb_encoder
+    raise ValueError(f"no camera encoder known for policy type {policy.config.type!r}")
+
+
+def encode(policy, preprocessor, images: np.ndarray, batch_size: int = 64) -> np.ndarray:
+    encoder = camera_encoder(policy).eval()
+    features = []
+    for start in range(0, len(images), batch_size):
+        chunk = torch.from_numpy(images[start : start + batch_size]).permute(0, 3, 1, 2).float() / 255  # (B, 3, H, W)
+        normalised = preprocessor({IMAGE_KEY: chunk, "observation.state": torch.zeros(len(chunk), 2)})[IMAGE_KEY]
+        with torch.inference_mode():
+            features.append(encoder(normalised).numpy())
+    return np.concatenate(features)
+
+
+def probe(checkpoint: Path, frames: dict[str, np.ndarray]) -> dict:
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    import lerobot_tdp  # noqa: F401  (registers the tdp policy type)
+
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    config.device = "cpu"
+    if IMAGE_KEY not in config.input_features:
+        raise ValueError(f"{checkpoint} reads no {IMAGE_KEY} (its inputs: {sorted(config.input_features)})")
+    policy_class = get_policy_class(config.type)
+    preprocessor, _ = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    train = frames["episode"] < np.quantile(np.unique(frames["episode"]), TRAIN_SHARE)
+    result = {}
+    torch.manual_seed(0)
+    policies = {"trained": policy_class.from_pretrained(checkpoint, config=config), "untrained": policy_class(config)}
+    for name, policy in policies.items():
+        features = encode(policy, preprocessor, frames["images"])
+        result[name] = {
+            "block_r2": ridge_r2(features, frames["block"], train),
+            "agent_r2": ridge_r2(features, frames["agent"], train),
+        }
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", type=Path, action="append", required=True)
+    parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50040), metavar=("FIRST", "END"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    frames = expert_frames(range(*args.seeds))
+    report = {"frames": len(frames["images"]), "episodes": args.seeds[1] - args.seeds[0]}
+    report |= {str(checkpoint): probe(checkpoint, frames) for checkpoint in args.checkpoint}
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
