@@ -64,12 +64,11 @@ TIERS = {
 # (DP) alone, so 1,500 steps filled the 2.5 h, and neither policy learned to push. One observation step
 # (TDP's recipe on state Push-T, within noise for DP there) halves the ResNet's frames per sample: side by side, one
 # core each, a step takes 1.02 s (TDP) and 1.15 s (DP), so cpu trains 5,000 steps (~100 min with --jobs=2)
-# and fits collection (3 min), the four evaluations and the four at 2,500 steps (~16 min each, two at a time)
-# inside the 2.5 h.
+# and fits collection (3 min) and the four evaluations (~16 min, two at a time) inside the 2.5 h.
 IMAGE_CPU = Tier(episodes=100, steps=5000, batch_size=32, widths=(64, 128, 256), lr=3e-4, warmup=200, eval_episodes=100)
 IMAGE_TIERS = {
     "smoke": TIERS["smoke"],
-    "cpu": replace(IMAGE_CPU, save_every=2500, curve_steps=(2500,), curve_episodes=100),
+    "cpu": replace(IMAGE_CPU, save_every=2500),  # the 2,500-step checkpoint: resumable, and probed
     "cpu_1500": replace(IMAGE_CPU, steps=1500),
     "gpu": replace(TIERS["gpu"], steps=6000, batch_size=128),  # the state tier's, fewer and smaller steps
 }
