@@ -80,8 +80,9 @@ def camera_encoder(policy) -> torch.nn.Module:
     """The module that turns one camera frame into the features the policy is conditioned on."""
     if policy.config.type == "tdp":
         return policy.model.encoder.image_encoders[IMAGE_KEY.replace(".", "__")]
-    if policy.config.type == "diffusion":
-        return policy.diffusion.rgb_encoder
+    if policy.config.type == "diffusion":  # one encoder per camera (a ModuleList) or one shared
+        encoder = policy.diffusion.rgb_encoder
+        return encoder[0] if isinstance(encoder, torch.nn.ModuleList) else encoder
     raise ValueError(f"no camera encoder known for policy type {policy.config.type!r}")
 
 
@@ -129,8 +130,9 @@ def main() -> None:
     torch.set_num_threads(1)
     frames = expert_frames(range(*args.seeds))
     report = {"frames": len(frames["images"]), "episodes": args.seeds[1] - args.seeds[0]}
-    report |= {str(checkpoint): probe(checkpoint, frames) for checkpoint in args.checkpoint}
-    print(json.dumps(report, indent=2))
+    print(json.dumps(report), flush=True)
+    for checkpoint in args.checkpoint:
+        print(json.dumps({str(checkpoint): probe(checkpoint, frames)}), flush=True)
 
 
 if __name__ == "__main__":

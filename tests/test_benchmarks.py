@@ -1167,5 +1167,10 @@ def test_the_encoder_probe_scores_features_that_hold_the_block_near_1_and_noise_
     assert probe.ridge_r2(mixed, block, train) > 0.99
     noise = rng.normal(size=(400, 64))  # (N, 64): nothing of the block
     assert -0.1 < probe.ridge_r2(noise, block, train) < 0.05
+    import torch
+
+    per_camera = torch.nn.ModuleList([torch.nn.Identity()])  # LeRobot DP's use_separate_rgb_encoder_per_camera
+    dp = SimpleNamespace(config=SimpleNamespace(type="diffusion"), diffusion=SimpleNamespace(rgb_encoder=per_camera))
+    assert probe.camera_encoder(dp) is per_camera[0]
     with pytest.raises(ValueError, match="no camera encoder known for policy type 'act'"):
         probe.camera_encoder(SimpleNamespace(config=SimpleNamespace(type="act")))
