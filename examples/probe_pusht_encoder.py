@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from lerobot_tdp.dagger import PolicyDriver
 from lerobot_tdp.envs.pusht import PushTTask
 
 IMAGE_KEY = "observation.image"
@@ -79,7 +80,7 @@ def ridge_r2(features: np.ndarray, targets: np.ndarray, train: np.ndarray) -> fl
 def camera_encoder(policy) -> torch.nn.Module:
     """The module that turns one camera frame into the features the policy is conditioned on."""
     if policy.config.type == "tdp":
-        return policy.model.encoder.image_encoders[IMAGE_KEY.replace(".", "__")]
+        return policy.model.encoder.image_encoder(IMAGE_KEY)
     if policy.config.type == "diffusion":  # one encoder per camera (a ModuleList) or one shared
         encoder = policy.diffusion.rgb_encoder
         return encoder[0] if isinstance(encoder, torch.nn.ModuleList) else encoder
@@ -98,23 +99,15 @@ def encode(policy, preprocessor, images: np.ndarray, batch_size: int = 64) -> np
 
 
 def probe(checkpoint: Path, frames: dict[str, np.ndarray]) -> dict:
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-
-    import lerobot_tdp  # noqa: F401  (registers the tdp policy type)
-
-    config = PreTrainedConfig.from_pretrained(checkpoint)
-    config.device = "cpu"
-    if IMAGE_KEY not in config.input_features:
-        raise ValueError(f"{checkpoint} reads no {IMAGE_KEY} (its inputs: {sorted(config.input_features)})")
-    policy_class = get_policy_class(config.type)
-    preprocessor, _ = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    torch.manual_seed(0)  # before the trained policy is built: the untrained one's draw follows it
+    driver = PolicyDriver(checkpoint)  # the checkpoint as lerobot-eval loads it, with its processors
+    if IMAGE_KEY not in driver.image_keys:
+        raise ValueError(f"{checkpoint} reads no {IMAGE_KEY} (its inputs: {driver.input_keys})")
     train = frames["episode"] < np.quantile(np.unique(frames["episode"]), TRAIN_SHARE)
     result = {}
-    torch.manual_seed(0)
-    policies = {"trained": policy_class.from_pretrained(checkpoint, config=config), "untrained": policy_class(config)}
+    policies = {"trained": driver.policy, "untrained": type(driver.policy)(driver.policy.config)}
     for name, policy in policies.items():
-        features = encode(policy, preprocessor, frames["images"])
+        features = encode(policy, driver.preprocessor, frames["images"])
         result[name] = {
             "block_r2": ridge_r2(features, frames["block"], train),
             "agent_r2": ridge_r2(features, frames["agent"], train),
@@ -127,7 +120,6 @@ def main() -> None:
     parser.add_argument("--checkpoint", type=Path, action="append", required=True)
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50040), metavar=("FIRST", "END"))
     args = parser.parse_args()
-    torch.set_num_threads(1)
     frames = expert_frames(range(*args.seeds))
     report = {"frames": len(frames["images"]), "episodes": args.seeds[1] - args.seeds[0]}
     print(json.dumps(report), flush=True)

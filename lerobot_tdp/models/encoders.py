@@ -244,6 +244,9 @@ class ObservationEncoder(nn.Module):
     def tactile_encoder(self, key: str) -> nn.Module:
         return self.tactile_encoders[_module_key(key)]
 
+    def image_encoder(self, key: str) -> ResNetImageEncoder:
+        return self.image_encoders[_module_key(key)]
+
     @property
     def input_keys(self) -> list[str]:
         return self.vector_keys + self.image_keys + self.tactile_image_keys + self.tactile_vector_keys
