@@ -93,6 +93,13 @@ RUNS = {
     "tdp_sigma0_0.05": Run("tdp", ["--policy.sigma0=0.05"]),
     # DP given the same lever (its matched n_obs_steps=2 comes first in its arguments; the later flag wins)
     "diffusion_n_obs1": Run("diffusion", ["--policy.n_obs_steps=1"]),
+    # The image tier's training-side pass (validation): TDP's camera encoder saw the block worse than DP's (README,
+    # image Push-T), and L_stream (0.29 at 5k steps) outweighs L_diff (0.06) in its gradient. Either the encoder
+    # learns from L_diff only, or L_diff weighs 4× L_stream.
+    "tdp_n_obs1_encoder_diffusion_only": Run(
+        "tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_trains_encoder=false"]
+    ),
+    "tdp_n_obs1_stream_weight_0.25": Run("tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_weight=0.25"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -128,6 +135,8 @@ VARIANTS = {
     "tdp_diffusion_only": Variant("tdp", ["--policy.inference_mode=diffusion_only"]),
     "tdp_n_obs1": Variant("tdp_n_obs1"),
     "tdp_n_obs1_ddim10": Variant("tdp_n_obs1", ["--policy.num_inference_steps=10"]),
+    "tdp_n_obs1_encoder_diffusion_only": Variant("tdp_n_obs1_encoder_diffusion_only"),
+    "tdp_n_obs1_stream_weight_0.25": Variant("tdp_n_obs1_stream_weight_0.25"),
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
@@ -220,6 +229,13 @@ COMPARISONS = [
     *[
         ("tdp_n_obs1", b, c)
         for b in ("diffusion", "diffusion_n4", "diffusion_ddpm100", "tdp_n_obs1_ddim10", "tdp_ddim10")
+        for c in ("clean", "disturbed")
+    ],
+    # the image tier's training-side levers against the untuned TDP and against DP
+    *[
+        (lever, b, c)
+        for lever in ("tdp_n_obs1_encoder_diffusion_only", "tdp_n_obs1_stream_weight_0.25")
+        for b in ("tdp_n_obs1", "diffusion_n_obs1")
         for c in ("clean", "disturbed")
     ],
     ("tdp_nearest8", "tdp", "clean"),

@@ -119,6 +119,9 @@ class TDPConfig(PreTrainedConfig):
     sigma0: float = 0.1
     # Weight λ of the streaming loss in L = L_diff + λ L_stream.
     stream_loss_weight: float = 1.0
+    # Whether L_stream's gradient reaches the observation encoder (False: the encoder learns from L_diff only, as
+    # Diffusion Policy's does, and the field reads those features; the U-Net still learns from both losses).
+    stream_loss_trains_encoder: bool = True
     # Std of Gaussian noise added in training (not at inference) to the chosen dimensions of normalised state /
     # environment-state inputs, e.g. '{"observation.state": [3, 4, 5]}' for a hand velocity. A remedy for
     # copycat / causal confusion: proprioception that mirrors the previous action (a velocity that reflects the

@@ -186,12 +186,14 @@ class TDPModel(nn.Module):
 
     # ---- training ------------------------------------------------------------------------------------
     def compute_loss(self, batch: dict[str, Tensor], teacher: TDPModel | None = None) -> tuple[Tensor, dict]:
-        """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given). ``batch[ACTION]`` is
+        """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given); L_stream reaches the encoder only
+        with ``stream_loss_trains_encoder``. ``batch[ACTION]`` is
         (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]); the observations are the history
         ending at "now"."""
         cond = self.encode(self.noisy_observations(batch))  # (B, D)
         loss_diffusion = self.diffusion_loss(batch[ACTION][:, 1], cond)
-        loss_stream = self.stream_loss(batch[ACTION], cond, batch.get(ACTION_IS_PAD))
+        stream_cond = cond if self.config.stream_loss_trains_encoder else cond.detach()
+        loss_stream = self.stream_loss(batch[ACTION], stream_cond, batch.get(ACTION_IS_PAD))
         loss = loss_diffusion + self.config.stream_loss_weight * loss_stream
         info = {"loss_diffusion": loss_diffusion.item(), "loss_stream": loss_stream.item()}
         if self.config.one_step_loss_weight > 0 and teacher is not None:

@@ -54,6 +54,33 @@ def test_policy_loss_reaches_every_trained_parameter(features):
     assert all(p.grad is None for p in policy.ema.parameters())
 
 
+def _gradients_after_one_loss(features, **overrides) -> tuple[dict, dict]:
+    """(encoder, U-Net) gradients of one training loss, from the same initial weights and random draws."""
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(features, **overrides))
+    torch.manual_seed(1)
+    loss, _ = policy(random_batch(policy.config))
+    loss.backward()
+
+    def grads(module):
+        return {n: p.grad.clone() for n, p in module.named_parameters() if p.grad is not None}
+
+    return grads(policy.model.encoder), grads(policy.model.unet)
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.allclose(a[n], b[n], atol=1e-7) for n in a)
+
+
+def test_a_stream_loss_kept_off_the_encoder_trains_the_unet_only():
+    diffusion_only = _gradients_after_one_loss(IMAGE_FEATURES, stream_loss_weight=0.0)
+    detached = _gradients_after_one_loss(IMAGE_FEATURES, stream_loss_trains_encoder=False)
+    shared = _gradients_after_one_loss(IMAGE_FEATURES)
+    assert _same(detached[0], diffusion_only[0])  # the encoder learns from L_diff alone
+    assert not _same(detached[1], diffusion_only[1])  # ... while L_stream still trains the U-Net
+    assert not _same(shared[0], diffusion_only[0])  # by default L_stream trains the encoder too
+
+
 def _dataset_batch(root, config, batch_size=16):
     meta_ds = LeRobotDataset("local/tiny_pusht", root=root)
     fps = meta_ds.fps
