@@ -24,6 +24,7 @@ TDP_CARD_FIELDS = (
     "k",
     "sigma0",
     "stream_loss_weight",
+    "stream_loss_trains_encoder",
     "stream_substeps",
     "inference_mode",
     "down_dims",

@@ -1,5 +1,6 @@
 """What a TDP push to the Hub would upload (huggingface_hub intercepted: no network), and the card."""
 
+import re
 import shutil
 from pathlib import Path
 from types import SimpleNamespace
@@ -9,8 +10,9 @@ from lerobot.configs.default import DatasetConfig
 from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets import LeRobotDatasetMetadata
 
+import lerobot_tdp
 from lerobot_tdp import TDPPolicy
-from lerobot_tdp.hub import build_model_card
+from lerobot_tdp.hub import TDP_CARD_FIELDS, build_model_card
 
 from .conftest import STATE_FEATURES, small_config
 
@@ -82,11 +84,27 @@ def test_card_shows_eval_results_when_known():
     assert "Action deadband" not in card
 
 
+def test_every_setting_the_card_template_reads_is_given_to_it():
+    # jinja renders an unknown name as empty (falsy), so a setting missing from TDP_CARD_FIELDS would be shown wrong
+    template = (Path(lerobot_tdp.__file__).parent / "templates" / "tdp_modelcard.md").read_text(encoding="utf-8")
+    read = set(re.findall(r"\btdp\.([a-z_0-9]+)", template))
+    assert read, "the template reads no tdp.* setting: the pattern no longer matches it"
+    assert read <= set(TDP_CARD_FIELDS), f"the card reads {sorted(read - set(TDP_CARD_FIELDS))}, not in TDP_CARD_FIELDS"
+
+
 def test_card_names_an_action_deadband_when_set():
     config = small_config(STATE_FEATURES, action_deadband_dims=[1], action_deadband=0.02)
     card = str(build_model_card(config, "local/pusht"))
     assert "| Action deadband (executed as 0 below) | dims [1]: 0.02 |" in card
     assert "Tactile channels in signed log" not in card
+
+
+def test_card_says_when_the_stream_loss_is_kept_off_the_encoders():
+    default_card = str(build_model_card(small_config(STATE_FEATURES), "local/pusht"))
+    config = small_config(STATE_FEATURES, stream_loss_trains_encoder=False, stream_loss_weight=0.5)
+    card = str(build_model_card(config, "local/pusht"))
+    assert "/ 0.5 (U-Net only: the observation encoders learn from the diffusion loss alone) |" in card
+    assert "U-Net only" not in default_card
 
 
 def test_card_names_tactile_channels_in_signed_log_when_set():
