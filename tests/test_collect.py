@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import torch
 import pytest
 from lerobot.datasets import LeRobotDataset
 
@@ -214,3 +215,43 @@ def test_a_failed_attempt_is_not_recorded_on():
 
     record = record_expert_episode(_ScriptedEnv([False] * 4), lambda: np.zeros(2), lambda o: o, 0, 4, None, 10)
     assert not record.success and record.length == 4
+
+
+@pytest.fixture(scope="module")
+def short_image_episode(tmp_path_factory):
+    """One 6-tick image episode (kept although unfinished)."""
+    root = tmp_path_factory.mktemp("collect_image") / "pusht_image"
+    cfg = CollectConfig(
+        task="pusht", obs_type="image", root=root, num_episodes=1, seed=4, max_episode_steps=6, keep_failed=True
+    )
+    collect(cfg)
+    return root
+
+
+@pytest.mark.parametrize("env_type", ["pusht", "pusht_disturbed"])
+def test_lerobot_eval_env_shows_the_image_policy_the_frames_it_was_trained_on(short_image_episode, env_type):
+    """LeRobot's eval env, made and read as lerobot-eval makes and reads it (96×96 frames declared), renders the
+    recorded episode's frames pixel for pixel when replayed from its seed: what the camera encoder trains on is
+    what it sees at evaluation (another render size, colour order or seeding would not pass)."""
+    import lerobot_tdp.envs  # noqa: F401  (registers pusht_disturbed)
+    from lerobot.envs.factory import make_env, make_env_config
+    from lerobot.envs.utils import preprocess_observation
+
+    root = short_image_episode
+    ds = LeRobotDataset("local/pusht_image", root=root)
+    seed = json.loads((root / "meta/collection.json").read_text())["episodes"][0]["seed"]
+    cfg = make_env_config(env_type, obs_type="pixels_agent_pos", observation_height=96, observation_width=96)
+    env = make_env(cfg, n_envs=1)[env_type][0]
+    try:
+        obs, _ = env.reset(seed=[seed])
+        for i in range(len(ds)):
+            seen = preprocess_observation(obs)
+            recorded = ds[i]
+            assert seen["observation.image"].shape == (1, *recorded["observation.image"].shape) == (1, 3, 96, 96)
+            torch.testing.assert_close(seen["observation.image"][0], recorded["observation.image"], atol=0, rtol=0)
+            torch.testing.assert_close(seen["observation.state"][0], recorded["observation.state"], atol=1e-4, rtol=0)
+            obs, *_ = env.step(recorded["action"].numpy()[None])
+        other, _ = env.reset(seed=[seed + 1])  # the frames tell seeds apart, so the equality above says something
+        assert not torch.equal(preprocess_observation(other)["observation.image"][0], ds[0]["observation.image"])
+    finally:
+        env.close()
