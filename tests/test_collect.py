@@ -3,8 +3,8 @@
 import json
 
 import numpy as np
-import torch
 import pytest
+import torch
 from lerobot.datasets import LeRobotDataset
 
 from lerobot_tdp.collect import CollectConfig, collect, parse_args
@@ -233,9 +233,10 @@ def test_lerobot_eval_env_shows_the_image_policy_the_frames_it_was_trained_on(sh
     """LeRobot's eval env, made and read as lerobot-eval makes and reads it (96×96 frames declared), renders the
     recorded episode's frames pixel for pixel when replayed from its seed: what the camera encoder trains on is
     what it sees at evaluation (another render size, colour order or seeding would not pass)."""
-    import lerobot_tdp.envs  # noqa: F401  (registers pusht_disturbed)
     from lerobot.envs.factory import make_env, make_env_config
     from lerobot.envs.utils import preprocess_observation
+
+    import lerobot_tdp.envs  # noqa: F401  (registers pusht_disturbed)
 
     root = short_image_episode
     ds = LeRobotDataset("local/pusht_image", root=root)
