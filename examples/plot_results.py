@@ -214,10 +214,12 @@ def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | No
         frame = {k: torch.from_numpy(v).unsqueeze(0) for k, v in observation_to_frame(obs).items()}
         batch = pre({**frame, "task": [""]})
         with torch.inference_mode():
-            if t == first:  # same noise for the executed init and the open-loop chunk → the same init
-                noise = torch.randn(1, policy.model.action_dim, generator=torch.Generator().manual_seed(seed + t))
-                action = policy.select_action(batch, noise=noise)
-                nominal = post(policy.predict_action_chunk(batch, noise=noise)[0]).cpu().numpy()  # (n, A)
+            if t == first:  # the open-loop chunk streams the very init the policy executes (any candidate rule)
+                draws = (policy.config.boundary_candidates,) if policy.config.boundary_candidates > 1 else ()
+                shape = (1, *draws, policy.model.action_dim)  # (1, A), or (1, K, A) with K boundary candidates
+                noise = torch.randn(shape, generator=torch.Generator().manual_seed(seed + t))
+                action = policy.select_action(batch, noise=noise)  # (1, A), normalised
+                nominal = post(policy.predict_action_chunk(batch, init=action)[0]).cpu().numpy()  # (n, A)
             else:
                 action = policy.select_action(batch)
             action = post(action)[0].cpu().numpy()  # (A,)

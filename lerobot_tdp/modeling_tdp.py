@@ -486,17 +486,23 @@ class TDPPolicy(PreTrainedPolicy):
         return self._action
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        """``n_action_steps`` normalised actions (B, H_e, A) from the current observation: the boundary sample,
-        then the field integrated one tick at a time with that same observation (for chunk consumers such as
-        LeRobot's async inference). Uses the history ``select_action`` filled, else the batch itself (one step,
-        repeated ``n_obs_steps`` times, as LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
+    def predict_action_chunk(
+        self, batch: dict[str, Tensor], noise: Tensor | None = None, init: Tensor | None = None
+    ) -> Tensor:
+        """``n_action_steps`` normalised actions (B, H_e, A) from the current observation: the boundary sample
+        (or ``init`` (B, A), normalised, e.g. the one ``select_action`` just drew), then the field integrated one
+        tick at a time with that same observation (for chunk consumers such as LeRobot's async inference). Uses the
+        history ``select_action`` filled, else the batch itself (one step, repeated ``n_obs_steps`` times, as
+        LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
         model = self.inference_model
         if self._features:
             cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
         else:
             cond = model.encode(self._history_from_batch(batch))  # (B, D)
-        action = model.generate(cond, noise=noise)  # (B, A)
+        expected = (cond.shape[0], model.action_dim)
+        if init is not None and init.shape != expected:
+            raise ValueError(f"init has shape {tuple(init.shape)}; it must be (batch, action_dim) = {expected}.")
+        action = model.generate(cond, noise=noise) if init is None else init  # (B, A)
         chunk = [action]
         for j in range(self.config.n_action_steps - 1):
             action = model.stream(action, j * self.config.stream_dtau, cond)

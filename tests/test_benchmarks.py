@@ -959,6 +959,13 @@ def test_benchmark_script_smoke_run(tmp_path):
     printed = re.search(r"per tick \(px\): \[(.*)\]", plot.stdout).group(1)
     deviation = [float(x) for x in printed.replace("'", "").split(",")]
     assert len(deviation) == 8 and deviation[:3] == [0.0, 0.0, 0.0] and deviation[-1] > 0.0, deviation
+    # ... and for a policy that keeps the likeliest of K boundary draws (the figure draws (1, K, A) noise)
+    candidates = tmp_path / "candidates4"
+    shutil.copytree(checkpoint, candidates)
+    config = json.loads((candidates / "config.json").read_text())
+    (candidates / "config.json").write_text(json.dumps({**config, "boundary_candidates": 4}))
+    run_plot("rollout", f"--checkpoint={candidates}", "--chunk=1", "--kick_offset=2", f"--out={tmp_path / 'k4.png'}")
+    assert (tmp_path / "k4.png").stat().st_size > 10_000
 
 
 @pytest.mark.e2e

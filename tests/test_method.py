@@ -68,6 +68,19 @@ def test_predict_action_chunk_equals_select_action_when_the_observation_is_held(
     torch.testing.assert_close(chunk, ticks)
 
 
+def test_predict_action_chunk_streams_a_given_init_as_it_would_its_own_draw():
+    policy = _policy(n_action_steps=5)
+    obs = _obs(policy, seed=4)
+    noise = torch.randn(3, 2, generator=torch.Generator().manual_seed(2))
+    drawn = policy.predict_action_chunk(obs, noise=noise)  # (B, H_e, A)
+    given = policy.predict_action_chunk(obs, init=drawn[:, 0])
+    torch.testing.assert_close(given, drawn)
+    elsewhere = policy.predict_action_chunk(obs, init=drawn[:, 0] + 0.5)
+    assert not torch.allclose(elsewhere[:, 1:], drawn[:, 1:])  # the chunk follows the init it is given
+    with pytest.raises(ValueError, match=r"init has shape \(3,\); it must be \(batch, action_dim\) = \(3, 2\)"):
+        policy.predict_action_chunk(obs, init=drawn[:, 0, 0])
+
+
 def test_mode_convention_of_the_network():
     """Streaming embeds step 0, denoising at diffusers timestep t embeds t + 1, one-step generation K + 1."""
     policy = _policy()
