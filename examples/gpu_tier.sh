@@ -9,7 +9,8 @@
 # Its results, examples/results/pusht_gpu.json and .md (image: pusht_image_gpu.*), come back in $OUT: copy them
 # into examples/results/. Rerun-safe: the work folder is outputs/benchmark/<name>_gpu in the repository copy
 # there, which a warm machine keeps between calls, so a call cut off at its limit resumes from the last checkpoint
-# (every 2,000 steps) and reuses finished evaluations; a fresh machine starts over.
+# (every 2,000 steps) and reuses finished evaluations; a fresh machine starts over. The benchmark is stopped after
+# GPU_TIER_LIMIT_S seconds (default 540), so the results and logs still come back from a call run at timeout_s=600.
 #
 # What travels: the device image (KINDS.md) holds torch, torchvision, numpy, pandas, pyarrow, huggingface_hub,
 # accelerate, einops, jinja2, opencv and the rest; LeRobot, diffusers, gymnasium, gym-pusht and their simulators do
@@ -70,8 +71,15 @@ run() {
   nvidia-smi --query-gpu=name,memory.total --format=csv,noheader >"$OUT/gpu.txt" 2>&1 || true
   local args=("$@")
   [ ${#args[@]} -gt 0 ] || args=(--tier=gpu --jobs=2)  # both trainings at once on the one GPU
-  local status=0
-  python3 examples/benchmark_pusht.py "${args[@]}" 2>&1 | tee "$OUT/benchmark.log" || status=$?
+  # Stopped (with its trainings and evaluations: its own process group) after GPU_TIER_LIMIT_S seconds, so what
+  # follows still runs inside the call's limit; the next call resumes from the checkpoints.
+  local status=0 limit=${GPU_TIER_LIMIT_S:-540}
+  setsid python3 examples/benchmark_pusht.py "${args[@]}" > >(tee "$OUT/benchmark.log") 2>&1 &
+  local benchmark=$!
+  (timeout "$limit" tail --pid="$benchmark" -f /dev/null ||
+    { echo "gpu_tier: stopping the benchmark after $limit s" >&2; kill -TERM -- "-$benchmark"; }) &
+  wait "$benchmark" || status=$?
+  wait  # the watchdog, which ends with the benchmark
   cp examples/results/*_gpu.json examples/results/*_gpu.md "$OUT/" 2>/dev/null || true
   # the trainings' and evaluations' own logs, for a cut-off call's diagnosis
   (cd outputs/benchmark && tar -czf "$OUT/logs.tar.gz" --exclude='*.safetensors' --exclude='*/data/*' \
