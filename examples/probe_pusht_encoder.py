@@ -1,6 +1,7 @@
 """Does an image Push-T policy's camera encoder see the T? A linear probe from its features to the block.
 
     python examples/probe_pusht_encoder.py --checkpoint CKPT [--checkpoint CKPT ...] [--seeds 50000 50040]
+        [--untrained_draws 5]
 
 The expert's episodes on unseen seeds give frames whose block pose is known: the same seed's state episode gives
 the block's 8 keypoints tick by tick (the expert and the physics are deterministic, which the script checks on the
@@ -98,20 +99,31 @@ def encode(policy, preprocessor, images: np.ndarray, batch_size: int = 64) -> np
     return np.concatenate(features)
 
 
-def probe(checkpoint: Path, frames: dict[str, np.ndarray]) -> dict:
-    torch.manual_seed(0)  # before the trained policy is built: the untrained one's draw follows it
+def probe(checkpoint: Path, frames: dict[str, np.ndarray], untrained_draws: int = 1) -> dict:
+    """The trained encoder's R²s, and the untrained one's (the mean of ``untrained_draws`` initialisations, each
+    draw's under ``untrained_draws_r2`` when there are several: how far one draw's floor can be trusted)."""
+    torch.manual_seed(0)  # before the trained policy is built: the first untrained draw follows it
     driver = PolicyDriver(checkpoint)  # the checkpoint as lerobot-eval loads it, with its processors
     if IMAGE_KEY not in driver.image_keys:
         raise ValueError(f"{checkpoint} reads no {IMAGE_KEY} (its inputs: {driver.input_keys})")
     train = frames["episode"] < np.quantile(np.unique(frames["episode"]), TRAIN_SHARE)
-    result = {}
-    policies = {"trained": driver.policy, "untrained": type(driver.policy)(driver.policy.config)}
-    for name, policy in policies.items():
+
+    def r2s(policy) -> dict[str, float]:
         features = encode(policy, driver.preprocessor, frames["images"])
-        result[name] = {
+        return {
             "block_r2": ridge_r2(features, frames["block"], train),
             "agent_r2": ridge_r2(features, frames["agent"], train),
         }
+
+    result = {"trained": r2s(driver.policy)}
+    draws = []
+    for draw in range(untrained_draws):
+        if draw:
+            torch.manual_seed(draw)
+        draws.append(r2s(type(driver.policy)(driver.policy.config)))
+    result["untrained"] = {key: float(np.mean([d[key] for d in draws])) for key in draws[0]}
+    if untrained_draws > 1:
+        result["untrained_draws_r2"] = draws
     return result
 
 
@@ -119,12 +131,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--checkpoint", type=Path, action="append", required=True)
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50040), metavar=("FIRST", "END"))
+    parser.add_argument("--untrained_draws", type=int, default=1, help="initialisations of the untrained encoder")
     args = parser.parse_args()
+    if args.untrained_draws < 1:
+        parser.error(f"--untrained_draws must be at least 1, got {args.untrained_draws}")
     frames = expert_frames(range(*args.seeds))
     report = {"frames": len(frames["images"]), "episodes": args.seeds[1] - args.seeds[0]}
     print(json.dumps(report), flush=True)
     for checkpoint in args.checkpoint:
-        print(json.dumps({str(checkpoint): probe(checkpoint, frames)}), flush=True)
+        print(json.dumps({str(checkpoint): probe(checkpoint, frames, args.untrained_draws)}), flush=True)
 
 
 if __name__ == "__main__":

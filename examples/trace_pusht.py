@@ -5,8 +5,9 @@
 
 Each episode runs clean from ``reset(seed)`` with the checkpoint loaded as ``lerobot-eval`` loads it
 (``PolicyDriver``: its processors and CLI-style overrides). Printed per policy: success, avg max reward, the share
-of ticks the agent stands still (< 1 px), the action's change per tick at chunk boundaries and inside chunks, and
-for the failures that never reach a reward of 0.5, the boundary jump and how often the block still moves after
+of ticks the agent stands still (< 1 px), the action's change per tick at chunk boundaries and inside chunks, how
+far the action leads the agent it was chosen from (the expert's demonstrations: ``--lead_of_dataset``), and for
+the failures that never reach a reward of 0.5, the boundary jump and how often the block still moves after
 tick 150 (a pusher that wanders between plans moves but does not push).
 
     python examples/trace_pusht.py --hold_still --seeds 100000 100100 \\
@@ -34,9 +35,10 @@ STILL_PX = 1.0
 def trace_episode(driver: PolicyDriver, env, seed: int) -> dict:
     obs, _ = env.reset(seed=seed)
     driver.reset(seed)
-    actions, agent, block, rewards = [], [], [], []
+    actions, agent, block, rewards, seen_agent = [], [], [], [], []
     terminated = truncated = False
     while not (terminated or truncated):
+        seen_agent.append(np.asarray(obs["agent_pos"], dtype=float).tolist())  # where the agent was when it chose
         action = driver(observation_to_frame(obs))
         obs, reward, terminated, truncated, _ = env.step(action)
         sim = env.unwrapped
@@ -44,7 +46,21 @@ def trace_episode(driver: PolicyDriver, env, seed: int) -> dict:
         agent.append(list(sim.agent.position))
         block.append([*sim.block.position, sim.block.angle])
         rewards.append(float(reward))
-    return {"seed": seed, "actions": actions, "agent": agent, "block": block, "reward": rewards, "success": terminated}
+    return {
+        "seed": seed,
+        "actions": actions,
+        "agent": agent,
+        "seen_agent": seen_agent,
+        "block": block,
+        "reward": rewards,
+        "success": terminated,
+    }
+
+
+def action_lead_px(actions: np.ndarray, agent: np.ndarray) -> float:
+    """Mean distance (px) from the agent's position when an action was chosen to that action, the target it is
+    driven to: a policy that copies its observed position (copycat) leads by ~0 and stands still."""
+    return float(np.linalg.norm(actions - agent, axis=1).mean())
 
 
 def hold_still_episode(env, seed: int) -> dict:
@@ -79,10 +95,21 @@ def gains_over(baseline: list[float], results: dict) -> dict:
     return gains
 
 
+def dataset_lead(root: Path) -> dict:
+    """How far the demonstrations' actions lead the agent position recorded beside them (``action_lead_px``)."""
+    from lerobot.datasets import LeRobotDataset
+
+    data = LeRobotDataset("local/pusht", root=root).hf_dataset.with_format("numpy")
+    actions, agent = np.stack(data["action"]), np.stack(data["observation.state"])  # (N, 2) each
+    return {"frames": len(actions), "action_lead_px": action_lead_px(actions, agent)}
+
+
 def summarise(episodes: list[dict], chunk: int) -> dict:
-    still, boundary_jump, inside_jump, stuck = [], [], [], []
+    still, boundary_jump, inside_jump, stuck, lead = [], [], [], [], []
     for ep in episodes:
         actions, agent, block = (np.array(ep[k]) for k in ("actions", "agent", "block"))
+        if "seen_agent" in ep:  # traces written before 2026-12-23 lack it
+            lead.append(action_lead_px(actions, np.array(ep["seen_agent"])))
         speed = np.linalg.norm(np.diff(agent, axis=0), axis=1)  # (T-1,) px per tick
         jump = np.linalg.norm(np.diff(actions, axis=0), axis=1)  # (T-1,) change of the action
         at_boundary = np.arange(1, len(actions)) % chunk == 0
@@ -101,6 +128,7 @@ def summarise(episodes: list[dict], chunk: int) -> dict:
         "still_failures": float(np.mean(np.array(still)[~success])) if (~success).any() else None,
         "boundary_jump_px": float(np.mean(boundary_jump)),
         "inside_jump_px": float(np.mean(inside_jump)),
+        "action_lead_px": float(np.mean(lead)) if lead else None,
         "failures_below_half": len(stuck),
         "failures_below_half_boundary_jump_px": float(np.mean([s[0] for s in stuck])) if stuck else None,
         "failures_below_half_block_moving_after_150": float(np.mean([s[1] for s in stuck])) if stuck else None,
@@ -115,9 +143,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50060), metavar=("FIRST", "END"))
     parser.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_candidates=8,k=2")
     parser.add_argument("--out", type=Path, default=None, help="write every tick of every episode as JSON")
+    parser.add_argument("--lead_of_dataset", type=Path, default=None, help="a Push-T dataset root: its actions' lead")
     args = parser.parse_args()
+    if args.lead_of_dataset:
+        print(json.dumps(dataset_lead(args.lead_of_dataset), indent=2))
+        return
     if args.hold_still == (args.checkpoint is not None):
-        parser.error("give either --checkpoint or --hold_still")
+        parser.error("give either --checkpoint, --hold_still or --lead_of_dataset")
     if args.compare_with and not args.hold_still:
         parser.error("--compare_with rates a results file against --hold_still")
     if args.hold_still:

@@ -1145,6 +1145,10 @@ def test_pusht_trace_summary_finds_a_stalled_agent_and_the_boundary_jumps():
     assert summary["failures_below_half"] == 1
     assert summary["failures_below_half_boundary_jump_px"] == pytest.approx(30)
     assert summary["failures_below_half_block_moving_after_150"] == 0.0
+    assert summary["action_lead_px"] is None  # traces without the agent seen at each choice
+    copycat = {**stalled, "actions": [[100.0, 100.0]] * ticks, "seen_agent": [[100.0, 100.0]] * ticks}
+    ahead = {**moving, "seen_agent": [[5.0 * t - 3.0, -4.0] for t in range(ticks)]}  # the target 5 px ahead
+    assert summarise([copycat, ahead], chunk=8)["action_lead_px"] == pytest.approx((0 + 5) / 2)
 
 
 def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by_seed():
