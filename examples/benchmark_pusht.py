@@ -104,6 +104,9 @@ RUNS = {
         "tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_trains_encoder=false"]
     ),
     "tdp_n_obs1_stream_weight_0.25": Run("tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_weight=0.25"]),
+    # ... and the other way (validation): TDP's streamed action stops inside a chunk (2 px a tick; its lead over the
+    # agent falls from 27 to 4 px by the chunk's fourth tick, DP's plan keeps 16-21), so the field weighs 4× L_diff
+    "tdp_n_obs1_stream_weight_4": Run("tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_weight=4.0"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -148,6 +151,7 @@ VARIANTS = {
     "tdp_n_obs1_stream_only": Variant("tdp_n_obs1", ["--policy.inference_mode=stream_only"]),
     "tdp_n_obs1_encoder_diffusion_only": Variant("tdp_n_obs1_encoder_diffusion_only"),
     "tdp_n_obs1_stream_weight_0.25": Variant("tdp_n_obs1_stream_weight_0.25"),
+    "tdp_n_obs1_stream_weight_4": Variant("tdp_n_obs1_stream_weight_4"),
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
@@ -245,7 +249,11 @@ COMPARISONS = [
     # the image tier's training-side levers against the untuned TDP and against DP
     *[
         (lever, b, c)
-        for lever in ("tdp_n_obs1_encoder_diffusion_only", "tdp_n_obs1_stream_weight_0.25")
+        for lever in (
+            "tdp_n_obs1_encoder_diffusion_only",
+            "tdp_n_obs1_stream_weight_0.25",
+            "tdp_n_obs1_stream_weight_4",
+        )
         for b in ("tdp_n_obs1", "diffusion_n_obs1")
         for c in ("clean", "disturbed")
     ],

@@ -106,10 +106,14 @@ def dataset_lead(root: Path) -> dict:
 
 def summarise(episodes: list[dict], chunk: int) -> dict:
     still, boundary_jump, inside_jump, stuck, lead = [], [], [], [], []
+    lead_by_tick = [[] for _ in range(chunk)]  # the lead j ticks into a chunk, over every episode's chunks
     for ep in episodes:
         actions, agent, block = (np.array(ep[k]) for k in ("actions", "agent", "block"))
         if "seen_agent" in ep:  # traces written before 2026-12-23 lack it
-            lead.append(action_lead_px(actions, np.array(ep["seen_agent"])))
+            seen = np.array(ep["seen_agent"])
+            lead.append(action_lead_px(actions, seen))
+            for j in range(chunk):
+                lead_by_tick[j].extend(np.linalg.norm(actions[j::chunk] - seen[j::chunk], axis=1))
         speed = np.linalg.norm(np.diff(agent, axis=0), axis=1)  # (T-1,) px per tick
         jump = np.linalg.norm(np.diff(actions, axis=0), axis=1)  # (T-1,) change of the action
         at_boundary = np.arange(1, len(actions)) % chunk == 0
@@ -129,6 +133,7 @@ def summarise(episodes: list[dict], chunk: int) -> dict:
         "boundary_jump_px": float(np.mean(boundary_jump)),
         "inside_jump_px": float(np.mean(inside_jump)),
         "action_lead_px": float(np.mean(lead)) if lead else None,
+        "action_lead_px_by_chunk_tick": [round(float(np.mean(t)), 1) for t in lead_by_tick] if lead else None,
         "failures_below_half": len(stuck),
         "failures_below_half_boundary_jump_px": float(np.mean([s[0] for s in stuck])) if stuck else None,
         "failures_below_half_block_moving_after_150": float(np.mean([s[1] for s in stuck])) if stuck else None,

@@ -1148,7 +1148,10 @@ def test_pusht_trace_summary_finds_a_stalled_agent_and_the_boundary_jumps():
     assert summary["action_lead_px"] is None  # traces without the agent seen at each choice
     copycat = {**stalled, "actions": [[100.0, 100.0]] * ticks, "seen_agent": [[100.0, 100.0]] * ticks}
     ahead = {**moving, "seen_agent": [[5.0 * t - 3.0, -4.0] for t in range(ticks)]}  # the target 5 px ahead
-    assert summarise([copycat, ahead], chunk=8)["action_lead_px"] == pytest.approx((0 + 5) / 2)
+    both = summarise([copycat, ahead], chunk=8)
+    assert both["action_lead_px"] == pytest.approx((0 + 5) / 2)
+    assert both["action_lead_px_by_chunk_tick"] == [2.5] * 8
+    assert summarise([ahead], chunk=4)["action_lead_px_by_chunk_tick"] == [5.0] * 4
 
 
 def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by_seed():
