@@ -96,12 +96,19 @@ def gains_over(baseline: list[float], results: dict) -> dict:
 
 
 def dataset_lead(root: Path) -> dict:
-    """How far the demonstrations' actions lead the agent position recorded beside them (``action_lead_px``)."""
+    """How far the demonstrations' actions lead the agent position recorded beside them (``action_lead_px``), and
+    how much their action changes from one tick to the next within an episode."""
     from lerobot.datasets import LeRobotDataset
 
     data = LeRobotDataset("local/pusht", root=root).hf_dataset.with_format("numpy")
     actions, agent = np.stack(data["action"]), np.stack(data["observation.state"])  # (N, 2) each
-    return {"frames": len(actions), "action_lead_px": action_lead_px(actions, agent)}
+    same_episode = np.diff(np.asarray(data["episode_index"])) == 0  # (N-1,)
+    change = np.linalg.norm(np.diff(actions, axis=0), axis=1)[same_episode]  # px per tick
+    return {
+        "frames": len(actions),
+        "action_lead_px": action_lead_px(actions, agent),
+        "action_change_px_per_tick": float(change.mean()),
+    }
 
 
 def summarise(episodes: list[dict], chunk: int) -> dict:
