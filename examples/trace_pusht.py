@@ -57,10 +57,10 @@ def trace_episode(driver: PolicyDriver, env, seed: int) -> dict:
     }
 
 
-def action_lead_px(actions: np.ndarray, agent: np.ndarray) -> float:
-    """Mean distance (px) from the agent's position when an action was chosen to that action, the target it is
-    driven to: a policy that copies its observed position (copycat) leads by ~0 and stands still."""
-    return float(np.linalg.norm(actions - agent, axis=1).mean())
+def action_lead_px(actions: np.ndarray, agent: np.ndarray) -> np.ndarray:
+    """Per tick, the distance (px) from the agent's position when an action was chosen to that action, the target
+    it is driven to: a policy that copies its observed position (copycat) leads by ~0 and stands still."""
+    return np.linalg.norm(actions - agent, axis=1)  # (T,)
 
 
 def hold_still_episode(env, seed: int) -> dict:
@@ -106,7 +106,7 @@ def dataset_lead(root: Path) -> dict:
     change = np.linalg.norm(np.diff(actions, axis=0), axis=1)[same_episode]  # px per tick
     return {
         "frames": len(actions),
-        "action_lead_px": action_lead_px(actions, agent),
+        "action_lead_px": float(action_lead_px(actions, agent).mean()),
         "action_change_px_per_tick": float(change.mean()),
     }
 
@@ -117,10 +117,10 @@ def summarise(episodes: list[dict], chunk: int) -> dict:
     for ep in episodes:
         actions, agent, block = (np.array(ep[k]) for k in ("actions", "agent", "block"))
         if "seen_agent" in ep:  # traces written before 2026-12-23 lack it
-            seen = np.array(ep["seen_agent"])
-            lead.append(action_lead_px(actions, seen))
+            ticks = action_lead_px(actions, np.array(ep["seen_agent"]))  # (T,)
+            lead.append(float(ticks.mean()))
             for j in range(chunk):
-                lead_by_tick[j].extend(np.linalg.norm(actions[j::chunk] - seen[j::chunk], axis=1))
+                lead_by_tick[j].extend(ticks[j::chunk])
         speed = np.linalg.norm(np.diff(agent, axis=0), axis=1)  # (T-1,) px per tick
         jump = np.linalg.norm(np.diff(actions, axis=0), axis=1)  # (T-1,) change of the action
         at_boundary = np.arange(1, len(actions)) % chunk == 0
