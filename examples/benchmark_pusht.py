@@ -149,6 +149,10 @@ VARIANTS = {
         "tdp_n_obs1", ["--policy.inference_mode=diffusion_only", "--policy.num_inference_steps=10"]
     ),
     "tdp_n_obs1_stream_only": Variant("tdp_n_obs1", ["--policy.inference_mode=stream_only"]),
+    # ... the field fed the chunk-start observation (is the fresh observation pulling the action back onto the
+    # agent, as copycat would?), and a boundary every 4 ticks instead of 8 (the denoiser's lead, redrawn sooner)
+    "tdp_n_obs1_open_loop_stream": Variant("tdp_n_obs1", ["--policy.inference_mode=open_loop_stream"]),
+    "tdp_n_obs1_n4": Variant("tdp_n_obs1", ["--policy.n_action_steps=4"]),
     "tdp_n_obs1_encoder_diffusion_only": Variant("tdp_n_obs1_encoder_diffusion_only"),
     "tdp_n_obs1_stream_weight_0.25": Variant("tdp_n_obs1_stream_weight_0.25"),
     "tdp_n_obs1_stream_weight_4": Variant("tdp_n_obs1_stream_weight_4"),
@@ -260,7 +264,13 @@ COMPARISONS = [
     # the image tier's decomposition: each inference mode of the same TDP weights against TDP, and against DP
     *[
         (a, b, c)
-        for a in ("tdp_n_obs1_diffusion_only", "tdp_n_obs1_diffusion_only_ddim10", "tdp_n_obs1_stream_only")
+        for a in (
+            "tdp_n_obs1_diffusion_only",
+            "tdp_n_obs1_diffusion_only_ddim10",
+            "tdp_n_obs1_stream_only",
+            "tdp_n_obs1_open_loop_stream",
+            "tdp_n_obs1_n4",
+        )
         for b in ("tdp_n_obs1", "diffusion_n_obs1")
         for c in ("clean", "disturbed")
     ],

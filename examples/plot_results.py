@@ -215,9 +215,7 @@ def rollout_chunk(checkpoint: Path, seed: int, chunk: int, kick_offset: int | No
         batch = pre({**frame, "task": [""]})
         with torch.inference_mode():
             if t == first:  # the open-loop chunk streams the very init the policy executes (any candidate rule)
-                draws = (policy.config.boundary_candidates,) if policy.config.boundary_candidates > 1 else ()
-                shape = (1, *draws, policy.model.action_dim)  # (1, A), or (1, K, A) with K boundary candidates
-                noise = torch.randn(shape, generator=torch.Generator().manual_seed(seed + t))
+                noise = torch.randn(policy.model.noise_shape(1), generator=torch.Generator().manual_seed(seed + t))
                 action = policy.select_action(batch, noise=noise)  # (1, A), normalised
                 nominal = post(policy.predict_action_chunk(batch, init=action)[0]).cpu().numpy()  # (n, A)
             else:

@@ -67,6 +67,11 @@ class TDPModel(nn.Module):
         return self.encoder(obs_history)
 
     # ---- chunk-boundary initialisation -----------------------------------------------------------------
+    def noise_shape(self, batch_size: int) -> tuple[int, ...]:
+        """The shape ``generate`` takes its ``noise`` in: (B, A), or (B, K, A) with K = boundary_candidates > 1."""
+        candidates = self.config.boundary_candidates
+        return (batch_size, self.action_dim) if candidates == 1 else (batch_size, candidates, self.action_dim)
+
     def generate(
         self,
         cond: Tensor,
@@ -78,15 +83,16 @@ class TDPModel(nn.Module):
         (``init_candidate``), or with ``boundary_candidates`` K > 1 one of K draws made as one batch (``noise`` is
         then (B, K, A)): the likeliest, or with ``candidate_selection="nearest"`` the one closest to ``previous``."""
         candidates = self.config.boundary_candidates
+        batch_size = cond.shape[0]
+        if noise is not None and noise.shape != self.noise_shape(batch_size):
+            layout = "(batch, action_dim)" if candidates == 1 else "(batch, candidates, action_dim)"
+            raise ValueError(
+                f"noise has shape {tuple(noise.shape)}; with boundary_candidates={candidates} it must be "
+                f"{layout} = {self.noise_shape(batch_size)}."
+            )
         if candidates == 1:
             return self.init_candidate(cond, noise, generator, previous)
-        batch_size = cond.shape[0]
         if noise is not None:
-            if noise.shape != (batch_size, candidates, self.action_dim):
-                raise ValueError(
-                    f"noise has shape {tuple(noise.shape)}; with boundary_candidates={candidates} it must be "
-                    f"(batch, candidates, action_dim) = {(batch_size, candidates, self.action_dim)}."
-                )
             noise = noise.reshape(batch_size * candidates, self.action_dim)  # (B·K, A)
         cond_k = cond.repeat_interleave(candidates, dim=0)  # (B·K, D)
         previous_k = None if previous is None else previous.repeat_interleave(candidates, dim=0)  # (B·K, A)

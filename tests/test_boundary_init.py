@@ -142,6 +142,20 @@ def test_candidates_pick_one_of_the_given_draws_per_batch_item():
         model.generate(cond, noise=noise[:, 0])
 
 
+@pytest.mark.parametrize("candidates, layout", [(1, r"\(batch, action_dim\) = \(5, 1\)"), (3, None)])
+def test_generate_takes_noise_in_the_shape_noise_shape_gives(candidates, layout):
+    """noise_shape is the one statement of the rule: (B, A) for one draw, (B, K, A) for K candidates."""
+    model = toy_model(num_inference_steps=2, boundary_candidates=candidates)
+    cond = torch.zeros(5, model.encoder.cond_dim)
+    shape = model.noise_shape(5)
+    assert shape == ((5, 1) if candidates == 1 else (5, 3, 1))
+    noise = torch.randn(shape, generator=torch.Generator().manual_seed(0))
+    assert model.generate(cond, noise=noise).shape == (5, 1)
+    wrong = noise.unsqueeze(1) if candidates == 1 else noise[:, 0]
+    with pytest.raises(ValueError, match=layout or r"\(batch, candidates, action_dim\) = \(5, 3, 1\)"):
+        model.generate(cond, noise=wrong)
+
+
 @pytest.mark.parametrize("strength, max_between, min_kept", [(0.25, 0.02, 0.98), (0.5, 0.10, 0.75)])
 def test_warm_start_keeps_the_mode_being_streamed(strength, max_between, min_kept):
     """Re-noised to strength·T and denoised in 2 steps, an action on a mode mostly stays on it (measured:
