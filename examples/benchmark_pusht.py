@@ -107,6 +107,10 @@ RUNS = {
     # ... and the other way (validation): TDP's streamed action stops inside a chunk (2 px a tick; its lead over the
     # agent falls from 27 to 4 px by the chunk's fourth tick, DP's plan keeps 16-21), so the field weighs 4× L_diff
     "tdp_n_obs1_stream_weight_4": Run("tdp", ["--policy.n_obs_steps=1", "--policy.stream_loss_weight=4.0"]),
+    # A narrower tube at the chunk start (σ0 = 0.03, 8 px, from 0.1, 26 px): examples/probe_pusht_field.py finds
+    # the image field's feed-forward gain ≈ 0 at the first ticks of a chunk, where training actions lie 26 px off ξ
+    # (more than twice the demonstrations' 10.9 px move per tick), so the action it is given does not say where ξ is
+    "tdp_n_obs1_sigma0_0.03": Run("tdp", ["--policy.n_obs_steps=1", "--policy.sigma0=0.03"]),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -156,6 +160,7 @@ VARIANTS = {
     "tdp_n_obs1_encoder_diffusion_only": Variant("tdp_n_obs1_encoder_diffusion_only"),
     "tdp_n_obs1_stream_weight_0.25": Variant("tdp_n_obs1_stream_weight_0.25"),
     "tdp_n_obs1_stream_weight_4": Variant("tdp_n_obs1_stream_weight_4"),
+    "tdp_n_obs1_sigma0_0.03": Variant("tdp_n_obs1_sigma0_0.03"),
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
@@ -257,6 +262,7 @@ COMPARISONS = [
             "tdp_n_obs1_encoder_diffusion_only",
             "tdp_n_obs1_stream_weight_0.25",
             "tdp_n_obs1_stream_weight_4",
+            "tdp_n_obs1_sigma0_0.03",
         )
         for b in ("tdp_n_obs1", "diffusion_n_obs1")
         for c in ("clean", "disturbed")

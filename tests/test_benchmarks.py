@@ -1195,6 +1195,33 @@ def test_the_encoder_probe_scores_features_that_hold_the_block_near_1_and_noise_
         probe.camera_encoder(SimpleNamespace(config=SimpleNamespace(type="act")))
 
 
+def test_the_field_probe_scores_the_tube_target_as_a_full_fit_and_a_still_field_as_none():
+    """The target field ξ' − k (a − ξ) fits fully (R² 1, gain 1, k recovered, the demonstrations' move), a field
+    at half speed has gain 0.5, a field that stands still gains nothing and pulls nothing back."""
+    import torch
+
+    probe = _load_example("probe_pusht_field")
+    config = SimpleNamespace(stream_dtau=1 / 15, n_action_steps=8, sigma0=0.1, k=5.0)
+    g = torch.Generator().manual_seed(0)
+    xi = torch.rand(300, 2, generator=g) * 2 - 1  # (S, A) a[s−1]
+    xi_next = xi + 0.04 * torch.randn(300, 2, generator=g)  # (S, A) a[s]: ~10 px moves at 256 px per unit
+    px = torch.full((300,), 256.0)
+    xi_dot = (xi_next - xi) / config.stream_dtau  # (S, A)
+
+    def tube(a, tau):
+        return xi_dot - config.k * (a - xi)
+
+    full = probe.field_scores(tube, xi, xi_next, px, config)
+    assert full["feedforward_r2"] == pytest.approx(1.0) and full["feedforward_gain"] == pytest.approx(1.0)
+    assert full["contraction_k"] == pytest.approx(5.0, rel=1e-4)
+    assert full["move_px"] == pytest.approx(full["demo_move_px"]) and 5 < full["demo_move_px"] < 20
+    half = probe.field_scores(lambda a, tau: 0.5 * tube(a, tau), xi, xi_next, px, config)
+    assert half["feedforward_gain"] == pytest.approx(0.5) and half["contraction_k"] == pytest.approx(2.5, rel=1e-4)
+    still = probe.field_scores(lambda a, tau: torch.zeros_like(a), xi, xi_next, px, config)
+    assert still["feedforward_gain"] == 0 and still["contraction_k"] == 0 and still["move_px"] == 0
+    assert still["feedforward_r2"] < 0.05 and len(still["per_tick"]) == 8
+
+
 def test_the_runner_finds_console_scripts_beside_its_interpreter_else_on_path(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
