@@ -33,6 +33,7 @@ import torch
 
 from lerobot_tdp.dagger import PolicyDriver
 from lerobot_tdp.envs.pusht import PushTTask
+from lerobot_tdp.tube import tube_width
 
 TRAIN_SHARE = 0.7
 STATE_KEY = "observation.state"
@@ -119,7 +120,7 @@ def field_scores(velocity, xi: torch.Tensor, xi_next: torch.Tensor, px_per_unit:
     per_tick, v_all = [], []
     for j in range(1, config.n_action_steps + 1):
         tau = torch.full((len(xi),), (j - 1) * dtau)  # (S,)
-        sigma = float(config.sigma0 * np.exp(-config.k * (j - 1) * dtau))
+        sigma = float(tube_width(tau[0], config.sigma0, config.k))  # σ(τ), the tube's width there
         u = torch.randn(xi.shape, generator=generator)
         u = u / u.norm(dim=-1, keepdim=True)  # (S, A) unit directions
         v = velocity(xi, tau)  # (S, A)
