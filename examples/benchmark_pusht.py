@@ -111,6 +111,14 @@ RUNS = {
     # the image field's feed-forward gain ≈ 0 at the first ticks of a chunk, where training actions lie 26 px off ξ
     # (more than twice the demonstrations' 10.9 px move per tick), so the action it is given does not say where ξ is
     "tdp_n_obs1_sigma0_0.03": Run("tdp", ["--policy.n_obs_steps=1", "--policy.sigma0=0.03"]),
+    # The auxiliary chunk loss (not in the paper): with σ0 = 0.03 the field knows the next move only as well as a
+    # ridge on observation.state and the last action does (probe R² 0.49), and the camera encoder places the block
+    # worse than DP's (R² 0.48 against 0.585). Both TDP losses look one action ahead; DP's looks 16 ahead. A linear
+    # head on the encoder's features regresses the next 16 actions, alone and with the narrower tube.
+    "tdp_n_obs1_chunk_loss": Run("tdp", ["--policy.n_obs_steps=1", "--policy.chunk_prediction_loss_weight=1.0"]),
+    "tdp_n_obs1_sigma0_0.03_chunk_loss": Run(
+        "tdp", ["--policy.n_obs_steps=1", "--policy.sigma0=0.03", "--policy.chunk_prediction_loss_weight=1.0"]
+    ),
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -161,6 +169,8 @@ VARIANTS = {
     "tdp_n_obs1_stream_weight_0.25": Variant("tdp_n_obs1_stream_weight_0.25"),
     "tdp_n_obs1_stream_weight_4": Variant("tdp_n_obs1_stream_weight_4"),
     "tdp_n_obs1_sigma0_0.03": Variant("tdp_n_obs1_sigma0_0.03"),
+    "tdp_n_obs1_chunk_loss": Variant("tdp_n_obs1_chunk_loss"),
+    "tdp_n_obs1_sigma0_0.03_chunk_loss": Variant("tdp_n_obs1_sigma0_0.03_chunk_loss"),
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
@@ -263,10 +273,13 @@ COMPARISONS = [
             "tdp_n_obs1_stream_weight_0.25",
             "tdp_n_obs1_stream_weight_4",
             "tdp_n_obs1_sigma0_0.03",
+            "tdp_n_obs1_chunk_loss",
+            "tdp_n_obs1_sigma0_0.03_chunk_loss",
         )
         for b in ("tdp_n_obs1", "diffusion_n_obs1")
         for c in ("clean", "disturbed")
     ],
+    *[("tdp_n_obs1_sigma0_0.03_chunk_loss", "tdp_n_obs1_sigma0_0.03", c) for c in ("clean", "disturbed")],
     # the image tier's decomposition: each inference mode of the same TDP weights against TDP, and against DP
     *[
         (a, b, c)

@@ -122,6 +122,12 @@ class TDPConfig(PreTrainedConfig):
     # Whether L_stream's gradient reaches the observation encoder (False: the encoder learns from L_diff only, as
     # Diffusion Policy's does, and the field reads those features; the U-Net still learns from both losses).
     stream_loss_trains_encoder: bool = True
+    # Weight of an auxiliary loss that is not in the paper (0: off, the paper's recipe). A linear head regresses
+    # the demonstration's next `horizon` actions a[now] … a[now + H_p - 1] from the observation features, so the
+    # encoder is taught where the scene sends the coming actions, as Diffusion Policy's chunk loss teaches its own
+    # encoder. TDP's two losses look one action ahead only, which proprioception and the last action already
+    # predict. Acting never calls the head; its weights are saved with the model.
+    chunk_prediction_loss_weight: float = 0.0
     # Std of Gaussian noise added in training (not at inference) to the chosen dimensions of normalised state /
     # environment-state inputs, e.g. '{"observation.state": [3, 4, 5]}' for a hand velocity. A remedy for
     # copycat / causal confusion: proprioception that mirrors the previous action (a velocity that reflects the
@@ -287,6 +293,10 @@ class TDPConfig(PreTrainedConfig):
             raise TDPConfigError(f"`observation_noise_std` must be >= 0, got {self.observation_noise_std}.")
         if self.stream_loss_weight < 0:
             raise TDPConfigError(f"`stream_loss_weight` must be >= 0, got {self.stream_loss_weight}.")
+        if self.chunk_prediction_loss_weight < 0:
+            raise TDPConfigError(
+                f"`chunk_prediction_loss_weight` must be >= 0, got {self.chunk_prediction_loss_weight}."
+            )
         if self.boundary_init not in BOUNDARY_INITS:
             raise TDPConfigError(f"`boundary_init` must be one of {BOUNDARY_INITS}, got {self.boundary_init!r}.")
         if self.noise_scheduler_type not in NOISE_SCHEDULERS:
@@ -549,7 +559,10 @@ class TDPConfig(PreTrainedConfig):
     @property
     def action_delta_indices(self) -> list:
         # The sample's frame is "now", the tick a streaming pair stands for. The diffusion target is a[now];
-        # the streaming target on the segment that ends at now needs a[now - 1] and a[now] only.
+        # the streaming target on the segment that ends at now needs a[now - 1] and a[now] only. The auxiliary
+        # chunk loss adds a[now + 1] … a[now + H_p - 1].
+        if self.chunk_prediction_loss_weight > 0:
+            return list(range(-1, self.horizon))
         return [-1, 0]
 
     @property

@@ -46,6 +46,12 @@ class TDPModel(nn.Module):
             n_groups=config.n_groups,
             use_film_scale=config.use_film_scale_modulation,
         )
+        # Only with the auxiliary chunk loss, so that checkpoints without it keep their keys.
+        self.chunk_head = (
+            nn.Linear(self.encoder.cond_dim, config.horizon * self.action_dim)
+            if config.chunk_prediction_loss_weight > 0
+            else None
+        )
         self.noise_scheduler = DDPMScheduler(
             num_train_timesteps=config.num_train_timesteps,
             beta_start=config.beta_start,
@@ -192,16 +198,23 @@ class TDPModel(nn.Module):
 
     # ---- training ------------------------------------------------------------------------------------
     def compute_loss(self, batch: dict[str, Tensor], teacher: TDPModel | None = None) -> tuple[Tensor, dict]:
-        """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given); L_stream reaches the encoder only
-        with ``stream_loss_trains_encoder``. ``batch[ACTION]`` is
-        (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]); the observations are the history
-        ending at "now"."""
+        """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given, + λ_c L_chunk with
+        ``chunk_prediction_loss_weight``); L_stream reaches the encoder only with ``stream_loss_trains_encoder``.
+        ``batch[ACTION]`` is (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]), or with the chunk
+        loss (B, 1 + H_p, A) = [a[now−1], a[now], …, a[now+H_p−1]]; the observations are the history ending at "now"."""
         cond = self.encode(self.noisy_observations(batch))  # (B, D)
-        loss_diffusion = self.diffusion_loss(batch[ACTION][:, 1], cond)
+        actions, action_is_pad = batch[ACTION], batch.get(ACTION_IS_PAD)  # (B, 2 or 1 + H_p, A), (B, ·)
+        loss_diffusion = self.diffusion_loss(actions[:, 1], cond)
         stream_cond = cond if self.config.stream_loss_trains_encoder else cond.detach()
-        loss_stream = self.stream_loss(batch[ACTION], stream_cond, batch.get(ACTION_IS_PAD))
+        pair_is_pad = None if action_is_pad is None else action_is_pad[:, :2]
+        loss_stream = self.stream_loss(actions[:, :2], stream_cond, pair_is_pad)
         loss = loss_diffusion + self.config.stream_loss_weight * loss_stream
         info = {"loss_diffusion": loss_diffusion.item(), "loss_stream": loss_stream.item()}
+        if self.chunk_head is not None:
+            chunk_is_pad = None if action_is_pad is None else action_is_pad[:, 1:]
+            loss_chunk = self.chunk_prediction_loss(actions[:, 1:], cond, chunk_is_pad)
+            loss = loss + self.config.chunk_prediction_loss_weight * loss_chunk
+            info["loss_chunk_prediction"] = loss_chunk.item()
         if self.config.one_step_loss_weight > 0 and teacher is not None:
             loss_one_step = self.one_step_loss(cond, teacher, batch)
             loss = loss + self.config.one_step_loss_weight * loss_one_step
@@ -251,6 +264,16 @@ class TDPModel(nn.Module):
             return per_sample.mean()
         valid = ~action_is_pad.any(dim=1)  # (B,) both knots inside the episode
         return (per_sample * valid).sum() / valid.sum().clamp_min(1)
+
+    def chunk_prediction_loss(self, chunk: Tensor, cond: Tensor, chunk_is_pad: Tensor | None = None) -> Tensor:
+        """The auxiliary loss (not in the paper): a linear head reads the next H_p actions (B, H_p, A) from the
+        observation features, L_chunk = ‖W o + b − a[now : now + H_p]‖², actions past the episode's end masked out."""
+        predicted = self.chunk_head(cond).view(chunk.shape)  # (B, H_p, A)
+        per_action = (predicted - chunk).pow(2).mean(dim=-1)  # (B, H_p)
+        if chunk_is_pad is None:
+            return per_action.mean()
+        valid = ~chunk_is_pad  # (B, H_p)
+        return (per_action * valid).sum() / valid.sum().clamp_min(1)
 
     def one_step_loss(self, cond: Tensor, teacher: TDPModel, batch: dict[str, Tensor]) -> Tensor:
         """Distil the teacher's deterministic sampler into one call (Luhman & Luhman's one-step distillation):

@@ -106,6 +106,20 @@ def test_feature_groups():
     assert cfg.observation_delta_indices == [-1, 0]
 
 
+def test_the_chunk_loss_loads_the_next_horizon_actions_and_refuses_a_negative_weight():
+    assert small_config(horizon=6, n_action_steps=4, chunk_prediction_loss_weight=0.5).action_delta_indices == [
+        -1,
+        0,
+        1,
+        2,
+        3,
+        4,
+        5,
+    ]
+    with pytest.raises(TDPConfigError, match="chunk_prediction_loss_weight"):
+        small_config(chunk_prediction_loss_weight=-1.0)
+
+
 def test_drop_input_features_removes_keys_and_names_a_typo():
     features = {**STATE_FEATURES, "observation.tactile": PolicyFeature(FeatureType.STATE, (12,))}
     policy = TDPPolicy(

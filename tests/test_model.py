@@ -161,3 +161,69 @@ def test_channels_last_backbones_match_contiguous_ones_and_save_contiguous_weigh
         assert torch.equal(a, b), name
     fast.train()
     assert first_conv[fast].is_contiguous()
+
+
+def _chunk_batch(config, batch_size=4, seed=0):
+    """A random batch with the chunk loss's actions (B, 1 + H_p, A); its first two are the stream pair."""
+    batch = random_batch(config, batch_size=batch_size, seed=seed)
+    g = torch.Generator().manual_seed(seed + 1)
+    steps = len(config.action_delta_indices)
+    batch["action"] = torch.cat([batch["action"], torch.rand(batch_size, steps - 2, 2, generator=g) * 2 - 1], dim=1)
+    batch["action_is_pad"] = torch.zeros(batch_size, steps, dtype=torch.bool)
+    return batch
+
+
+def test_the_chunk_loss_adds_a_head_on_the_encoder_and_leaves_the_two_tdp_losses_as_they_were():
+    torch.manual_seed(0)
+    plain = TDPPolicy(small_config(IMAGE_FEATURES))
+    torch.manual_seed(0)
+    chunked = TDPPolicy(small_config(IMAGE_FEATURES, chunk_prediction_loss_weight=1.0))
+    assert not any("chunk_head" in key for key in plain.state_dict())  # default checkpoints keep their keys
+    assert chunked.config.action_delta_indices == list(range(-1, chunked.config.horizon))
+    batch = _chunk_batch(chunked.config)
+    assert batch["action"].shape == (4, 1 + chunked.config.horizon, 2)
+    pair = {**batch, "action": batch["action"][:, :2], "action_is_pad": batch["action_is_pad"][:, :2]}
+    torch.manual_seed(1)
+    _, plain_info = plain(pair)
+    torch.manual_seed(1)
+    loss, info = chunked(batch)
+    assert set(info) == {"loss_diffusion", "loss_stream", "loss_chunk_prediction"}
+    assert info["loss_diffusion"] == pytest.approx(plain_info["loss_diffusion"])
+    assert info["loss_stream"] == pytest.approx(plain_info["loss_stream"])
+    assert info["loss_chunk_prediction"] > 0
+    loss.backward()
+    _, missed = _grads_reached(chunked.model)
+    assert missed == []  # the head and, through it, the encoder are trained
+
+
+def test_the_chunk_loss_masks_actions_past_the_episode_end():
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(STATE_FEATURES, chunk_prediction_loss_weight=1.0))
+    batch = _chunk_batch(policy.config)
+    cond = policy.model.encode(batch)
+    chunk, is_pad = batch["action"][:, 1:], batch["action_is_pad"][:, 1:].clone()
+    is_pad[:, 10:] = True
+    moved = chunk.clone()
+    moved[:, 10:] = 50.0  # what the dataset pads with must not count
+    masked = policy.model.chunk_prediction_loss(moved, cond, is_pad)
+    predicted = policy.model.chunk_head(cond).view(chunk.shape)  # (B, H_p, A)
+    assert masked.item() == pytest.approx((predicted[:, :10] - chunk[:, :10]).pow(2).mean().item())
+    assert policy.model.chunk_prediction_loss(moved, cond, None) > 100 * masked
+
+
+def test_the_chunk_loss_trains_on_a_real_dataset_window(tiny_state_dataset):
+    torch.manual_seed(0)
+    config = small_config(STATE_FEATURES, chunk_prediction_loss_weight=1.0)
+    policy = TDPPolicy(config)
+    batch = _dataset_batch(tiny_state_dataset, config)
+    assert batch["action"].shape == (16, 1 + config.horizon, 2)
+    assert batch["action_is_pad"].shape == (16, 1 + config.horizon)
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-3)
+    first = None
+    for _ in range(60):
+        loss, info = policy(batch)
+        first = first if first is not None else info["loss_chunk_prediction"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert info["loss_chunk_prediction"] < 0.5 * first, (first, info)
