@@ -25,6 +25,7 @@ TDP_CARD_FIELDS = (
     "sigma0",
     "stream_loss_weight",
     "stream_loss_trains_encoder",
+    "chunk_prediction_loss_weight",
     "stream_substeps",
     "inference_mode",
     "down_dims",

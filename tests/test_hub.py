@@ -107,6 +107,13 @@ def test_card_says_when_the_stream_loss_is_kept_off_the_encoders():
     assert "U-Net only" not in default_card
 
 
+def test_card_names_the_auxiliary_chunk_loss_when_trained_with_it():
+    default_card = str(build_model_card(small_config(STATE_FEATURES), "local/pusht"))
+    card = str(build_model_card(small_config(STATE_FEATURES, chunk_prediction_loss_weight=0.5), "local/pusht"))
+    assert "| weight 0.5, the next 16 actions |" in card
+    assert "Auxiliary chunk loss" not in default_card
+
+
 def test_card_names_tactile_channels_in_signed_log_when_set():
     config = small_config(STATE_FEATURES, tactile_signed_log_channels=[1, 2], tactile_signed_log_scale=0.5)
     card = str(build_model_card(config, "local/tactile_grasp"))
