@@ -262,8 +262,7 @@ class TDPModel(nn.Module):
         per_sample = F.mse_loss(self.unet.velocity(a, tau, cond), v_target, reduction="none").mean(dim=-1)  # (B,)
         if action_is_pad is None:
             return per_sample.mean()
-        valid = ~action_is_pad.any(dim=1)  # (B,) both knots inside the episode
-        return (per_sample * valid).sum() / valid.sum().clamp_min(1)
+        return _masked_mean(per_sample, ~action_is_pad.any(dim=1))  # both knots inside the episode
 
     def chunk_prediction_loss(self, chunk: Tensor, cond: Tensor, chunk_is_pad: Tensor | None = None) -> Tensor:
         """The auxiliary loss (not in the paper): a linear head reads the next H_p actions (B, H_p, A) from the
@@ -272,8 +271,7 @@ class TDPModel(nn.Module):
         per_action = (predicted - chunk).pow(2).mean(dim=-1)  # (B, H_p)
         if chunk_is_pad is None:
             return per_action.mean()
-        valid = ~chunk_is_pad  # (B, H_p)
-        return (per_action * valid).sum() / valid.sum().clamp_min(1)
+        return _masked_mean(per_action, ~chunk_is_pad)
 
     def one_step_loss(self, cond: Tensor, teacher: TDPModel, batch: dict[str, Tensor]) -> Tensor:
         """Distil the teacher's deterministic sampler into one call (Luhman & Luhman's one-step distillation):
@@ -294,6 +292,11 @@ class TDPModel(nn.Module):
             t_batch = torch.full((noise.shape[0],), int(t), dtype=torch.long, device=cond.device)
             sample = teacher.step(self.unet.denoise(sample, t_batch, cond), int(t), sample, eta=0.0).prev_sample
         return sample
+
+
+def _masked_mean(values: Tensor, valid: Tensor) -> Tensor:
+    """Mean of ``values`` where ``valid`` (same shape) is true; 0 when none is."""
+    return (values * valid).sum() / valid.sum().clamp_min(1)
 
 
 def warm_start_timesteps(scheduler: DDIMScheduler, num_steps: int, strength: float) -> Tensor:
