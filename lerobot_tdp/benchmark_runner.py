@@ -847,10 +847,16 @@ def budget_summary(tier: Tier, seed: int, seeds: str) -> dict:
     }
 
 
+# Budget fields that say how a run was carried out, not what it measured: its minutes, and the processes that made
+# the demonstrations (the dataset is the same whatever their number). A file written before a field joined this
+# set still merges.
+EXECUTION_FIELDS = frozenset({"wall_min", "collect_workers"})
+
+
 def _setting(results: dict) -> dict:
     """What must match for two runs' policies to share one results file: the demonstrations and the budget."""
     demos = {k: v for k, v in results.get("dataset", {}).items() if k != "extra_collections"}
-    budget = {k: v for k, v in results.get("budget", {}).items() if k != "wall_min"}
+    budget = {k: v for k, v in results.get("budget", {}).items() if k not in EXECUTION_FIELDS}
     return json.loads(json.dumps({"dataset": demos, "budget": budget}))  # as in the file: tuples become lists
 
 

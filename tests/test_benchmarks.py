@@ -824,6 +824,9 @@ def test_a_run_of_a_few_policies_adds_to_the_results_file_made_on_the_same_data(
     with pytest.raises(ValueError, match=r"budget\.steps: 4000 in the file, 12000 now.*--results=NEW\.json"):
         merge_with_previous(results(["tdp_ddim2"], steps=12000), path)  # made otherwise: neither mixed nor replaced
     assert path.read_text() == before
+    executed_otherwise = results(["tdp_ddim4"], command="third")
+    executed_otherwise["budget"]["collect_workers"] = 12  # more processes made the same demonstrations
+    assert "tdp_ddim4" in merge_with_previous(executed_otherwise, path)["policies"]
 
 
 def test_a_results_file_made_on_other_data_stops_the_run_before_training(tmp_path, monkeypatch):
