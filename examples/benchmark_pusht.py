@@ -80,6 +80,7 @@ IMAGE_DEFAULT = ["tdp_n_obs1", "diffusion_n_obs1"]
 # The state GPU tier's two: TDP's recipe chosen on the long tier's validation seeds against LeRobot's DP as it comes
 GPU_DEFAULT = ["tdp_n_obs1", "diffusion"]
 
+CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier's 1.0 (validation only)
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
@@ -119,6 +120,14 @@ RUNS = {
     "tdp_n_obs1_sigma0_0.03_chunk_loss": Run(
         "tdp", ["--policy.n_obs_steps=1", "--policy.sigma0=0.03", "--policy.chunk_prediction_loss_weight=1.0"]
     ),
+    # ... and its dose (validation): at weight 1 the head's loss (0.028 at 5k steps) is an eighth of L_stream (0.23),
+    # and the encoder places the block at R² 0.52, DP's at 0.55. Weights 3 and 10 give it more of the gradient.
+    **{
+        f"tdp_n_obs1_chunk_loss_{w}": Run(
+            "tdp", ["--policy.n_obs_steps=1", f"--policy.chunk_prediction_loss_weight={w}.0"]
+        )
+        for w in CHUNK_LOSS_DOSES
+    },
 }
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
@@ -171,6 +180,7 @@ VARIANTS = {
     "tdp_n_obs1_sigma0_0.03": Variant("tdp_n_obs1_sigma0_0.03"),
     "tdp_n_obs1_chunk_loss": Variant("tdp_n_obs1_chunk_loss"),
     "tdp_n_obs1_sigma0_0.03_chunk_loss": Variant("tdp_n_obs1_sigma0_0.03_chunk_loss"),
+    **{f"tdp_n_obs1_chunk_loss_{w}": Variant(f"tdp_n_obs1_chunk_loss_{w}") for w in CHUNK_LOSS_DOSES},
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
@@ -280,6 +290,12 @@ COMPARISONS = [
         for c in ("clean", "disturbed")
     ],
     *[("tdp_n_obs1_sigma0_0.03_chunk_loss", "tdp_n_obs1_sigma0_0.03", c) for c in ("clean", "disturbed")],
+    *[
+        (f"tdp_n_obs1_chunk_loss_{w}", b, c)
+        for w in CHUNK_LOSS_DOSES
+        for b in ("tdp_n_obs1_chunk_loss", "diffusion_n_obs1")
+        for c in ("clean", "disturbed")
+    ],
     # the image tier's decomposition: each inference mode of the same TDP weights against TDP, and against DP
     *[
         (a, b, c)
