@@ -16,6 +16,8 @@ tick 150 (a pusher that wanders between plans moves but does not push).
 ``--hold_still`` runs no policy: the agent is held where it starts, which scores the T's overlap at reset. With
 ``--compare_with`` a benchmark results file on the same seeds gets, per policy, its clean avg max reward above
 holding still and how many episodes beat it by more than 0.05 and 0.2 (whether a policy pushes at all).
+``--disturbed`` holds the agent still in ``--env.type=pusht_disturbed`` (its default kicks, the benchmarks'), and
+rates the results file's disturbed episodes: what the kicks alone give an agent that does not move.
 """
 
 from __future__ import annotations
@@ -73,18 +75,26 @@ def hold_still_episode(env, seed: int) -> dict:
     return {"seed": seed, "max_reward": max(rewards), "success": terminated}
 
 
-def gains_over(baseline: list[float], results: dict) -> dict:
-    """Per policy of a benchmark ``results`` file: how far its clean episodes' max rewards rise above
-    ``baseline``'s, seed by seed (both from the same first seed; the disturbed episodes' kicks move the block, so a
-    clean baseline does not rate them)."""
+def make_kicked_state_env():
+    """State Push-T with the kicks of ``--env.type=pusht_disturbed`` at its defaults (the benchmarks' tiers)."""
+    from lerobot_tdp.envs.configs import PushtDisturbedEnv, make_kicked_pusht
+
+    config = PushtDisturbedEnv(obs_type="environment_state_agent_pos")
+    return make_kicked_pusht(config.gym_kwargs, config.schedule)
+
+
+def gains_over(baseline: list[float], results: dict, condition: str = "clean") -> dict:
+    """Per policy of a benchmark ``results`` file: how far its ``condition`` episodes' max rewards rise above
+    ``baseline``'s, seed by seed (both from the same first seed, and in the same condition: the disturbed
+    episodes' kicks move the block, so a clean baseline does not rate them)."""
     held = np.array(baseline)  # (N,)
     gains = {}
     for name, entry in results["policies"].items():
-        if "clean" not in entry:
+        if condition not in entry:
             continue
-        reached = np.array(entry["clean"]["episodes"]["max_reward"])  # (M,)
+        reached = np.array(entry[condition]["episodes"]["max_reward"])  # (M,)
         if len(reached) != len(held):
-            raise ValueError(f"{name}: {len(reached)} clean episodes, but the baseline ran {len(held)} seeds")
+            raise ValueError(f"{name}: {len(reached)} {condition} episodes, but the baseline ran {len(held)} seeds")
         gain = reached - held  # (N,)
         gains[name] = {
             "avg_max_reward": float(reached.mean()),
@@ -152,6 +162,7 @@ def main() -> None:
     parser.add_argument("--checkpoint", type=Path, default=None, help="the policy to trace (not with --hold_still)")
     parser.add_argument("--hold_still", action="store_true", help="run no policy: hold the agent where it starts")
     parser.add_argument("--compare_with", type=Path, default=None, help="with --hold_still: a results file to rate")
+    parser.add_argument("--disturbed", action="store_true", help="with --hold_still: hold still under the kicks")
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50060), metavar=("FIRST", "END"))
     parser.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_candidates=8,k=2")
     parser.add_argument("--out", type=Path, default=None, help="write every tick of every episode as JSON")
@@ -162,16 +173,17 @@ def main() -> None:
         return
     if args.hold_still == (args.checkpoint is not None):
         parser.error("give either --checkpoint, --hold_still or --lead_of_dataset")
-    if args.compare_with and not args.hold_still:
-        parser.error("--compare_with rates a results file against --hold_still")
+    if (args.compare_with or args.disturbed) and not args.hold_still:
+        parser.error("--compare_with and --disturbed go with --hold_still")
     if args.hold_still:
-        env = make_pusht_env("state")
+        env = make_kicked_state_env() if args.disturbed else make_pusht_env("state")
         held = [hold_still_episode(env, seed) for seed in range(*args.seeds)]
         rewards = [ep["max_reward"] for ep in held]
         summary = {"episodes": len(held), "success": float(np.mean([ep["success"] for ep in held]))}
         summary["avg_max_reward"] = float(np.mean(rewards))
         if args.compare_with:
-            summary["policies"] = gains_over(rewards, json.loads(args.compare_with.read_text()))
+            condition = "disturbed" if args.disturbed else "clean"
+            summary["policies"] = gains_over(rewards, json.loads(args.compare_with.read_text()), condition)
         print(json.dumps(summary, indent=2))
         return
     driver = PolicyDriver(args.checkpoint, tuple(f"--{o}" for o in args.overrides.split(",") if o))

@@ -1168,7 +1168,10 @@ def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by
     baseline = [0.1, 0.2, 0.3]
     results = {
         "policies": {
-            "pushes": {"clean": {"episodes": {"max_reward": [0.5, 0.2, 0.6]}}, "disturbed": {}},
+            "pushes": {
+                "clean": {"episodes": {"max_reward": [0.5, 0.2, 0.6]}},
+                "disturbed": {"episodes": {"max_reward": [0.1, 0.5, 0.3]}},
+            },
             "wanders": {"clean": {"episodes": {"max_reward": [0.12, 0.1, 0.3]}}},
         }
     }
@@ -1178,6 +1181,24 @@ def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by
     assert gains["wanders"]["episodes_gaining_over_0.05"] == 0 and gains["wanders"]["gain_over_holding_still"] < 0
     with pytest.raises(ValueError, match="wanders: 3 clean episodes, but the baseline ran 2 seeds"):
         trace.gains_over(baseline[:2], {"policies": {"wanders": results["policies"]["wanders"]}})
+    kicked = trace.gains_over(baseline, results, "disturbed")  # rated on its disturbed episodes only
+    assert list(kicked) == ["pushes"] and kicked["pushes"]["gain_over_holding_still"] == pytest.approx(0.3 / 3)
+
+
+def test_holding_still_under_the_kicks_moves_the_block_as_the_benchmarks_disturbed_env_does():
+    trace = _load_example("trace_pusht")
+    from lerobot_tdp.envs.pusht import make_pusht_env
+
+    env = trace.make_kicked_state_env()
+    held = trace.hold_still_episode(env, seed=100000)
+    assert [k["step"] for k in env.kicks] == sorted(k["step"] for k in env.kicks) and len(env.kicks) == 2
+    assert all(20 <= k["step"] <= 150 for k in env.kicks)  # pusht_disturbed's defaults, the benchmarks' kicks
+    kicked_block = np.array(env.unwrapped.block.position)
+    clean = make_pusht_env("state")
+    still = trace.hold_still_episode(clean, seed=100000)
+    assert held["max_reward"] >= still["max_reward"] - 1e-9  # the same start: kicks can only add a better moment
+    moved = np.linalg.norm(kicked_block - np.array(clean.unwrapped.block.position))
+    assert moved > 5.0  # the kicks moved the block that the held agent never touched
 
 
 def test_the_encoder_probe_scores_features_that_hold_the_block_near_1_and_noise_near_0():
