@@ -848,8 +848,8 @@ def budget_summary(tier: Tier, seed: int, seeds: str) -> dict:
 
 
 # Budget fields that say how a run was carried out, not what it measured: its minutes, and the processes that made
-# the demonstrations (the dataset is the same whatever their number). A file written before a field joined this
-# set still merges.
+# the demonstrations (the dataset is the same whatever their number). Runs that differ in them share a file; so do
+# files written before collect_workers was recorded.
 EXECUTION_FIELDS = frozenset({"wall_min", "collect_workers"})
 
 
