@@ -75,6 +75,16 @@ IMAGE_TIERS = {
     "gpu": replace(TIERS["gpu"], steps=6000, batch_size=128),  # the state tier's, fewer and smaller steps
 }
 
+# The disturbed condition's kicks move the block away from its goal (lerobot_tdp/envs/disturbances.py). The rule
+# is in every tier's budget: files measured before it (2026-12-24), whose kicks could land the block nearer the goal,
+# record none and so do not merge with runs under it.
+KICKS = {"kick_direction": "away_from_goal"}
+
+
+def with_kicks(tiers: dict[str, Tier]) -> dict[str, Tier]:
+    return {name: replace(tier, extra={**KICKS, **tier.extra}) for name, tier in tiers.items()}
+
+
 # The two policies the image tiers compare, both with one observation step (cpu_1500 ran tdp and diffusion).
 IMAGE_DEFAULT = ["tdp_n_obs1", "diffusion_n_obs1"]
 # The state GPU tier's two: TDP's recipe chosen on the long tier's validation seeds against LeRobot's DP as it comes
@@ -360,7 +370,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         variants=VARIANTS,
         default_variants=DEFAULT,
         conditions=conditions,
-        tiers=TIERS if obs == "state" else IMAGE_TIERS,
+        tiers=with_kicks(TIERS if obs == "state" else IMAGE_TIERS),
         comparisons=COMPARISONS,
         train_common=matched_train_args if obs == "state" else image_train_args,
         description=__doc__,

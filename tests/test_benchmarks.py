@@ -1185,18 +1185,33 @@ def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by
     assert list(kicked) == ["pushes"] and kicked["pushes"]["gain_over_holding_still"] == pytest.approx(0.3 / 3)
 
 
+def _kicks_lerobot_eval_meets_holding_still(seed: int, ticks: int) -> list[dict]:
+    """The kicks of ``--env.type=pusht_disturbed``'s vector env (the one lerobot-eval builds) on ``seed`` while
+    the agent holds still for ``ticks`` ticks (fewer than an episode, so no autoreset clears them)."""
+    from lerobot_tdp.envs.configs import PushtDisturbedEnv
+
+    vector_env = PushtDisturbedEnv(obs_type="environment_state_agent_pos").create_envs(1)["pusht_disturbed"][0]
+    obs, _ = vector_env.reset(seed=[seed])
+    start = obs["agent_pos"].astype(np.float32)  # (1, 2)
+    for _ in range(ticks):
+        vector_env.step(start)
+    kicks = vector_env.envs[0].kicks
+    vector_env.close()
+    return kicks
+
+
 def test_holding_still_under_the_kicks_moves_the_block_as_the_benchmarks_disturbed_env_does():
     trace = _load_example("trace_pusht")
     from lerobot_tdp.envs.pusht import make_pusht_env
 
     env = trace.make_kicked_state_env()
     held = trace.hold_still_episode(env, seed=100000)
-    assert [k["step"] for k in env.kicks] == sorted(k["step"] for k in env.kicks) and len(env.kicks) == 2
-    assert all(20 <= k["step"] <= 150 for k in env.kicks)  # pusht_disturbed's defaults, the benchmarks' kicks
+    assert len(env.kicks) == 2 and all(20 <= k["step"] <= 150 for k in env.kicks)  # pusht_disturbed's defaults
+    assert env.kicks == _kicks_lerobot_eval_meets_holding_still(seed=100000, ticks=151)
     kicked_block = np.array(env.unwrapped.block.position)
     clean = make_pusht_env("state")
     still = trace.hold_still_episode(clean, seed=100000)
-    assert held["max_reward"] >= still["max_reward"] - 1e-9  # the same start: kicks can only add a better moment
+    assert held["max_reward"] == pytest.approx(still["max_reward"], abs=1e-9)  # kicks away from the goal never help
     moved = np.linalg.norm(kicked_block - np.array(clean.unwrapped.block.position))
     assert moved > 5.0  # the kicks moved the block that the held agent never touched
 

@@ -49,6 +49,9 @@ class PushtDisturbedEnv(PushtEnv):
     kick_min_displacement: float = 20.0
     kick_max_displacement: float = 50.0
     kick_max_rotation: float = 0.6
+    # "away_from_goal": a kick never raises the block's goal coverage nor brings it nearer the goal, so a policy
+    # that stays still scores what it scores undisturbed; "any": kicks in any direction (they can help).
+    kick_direction: str = "away_from_goal"
 
     @property
     def schedule(self) -> KickSchedule:
@@ -59,6 +62,7 @@ class PushtDisturbedEnv(PushtEnv):
             min_displacement=self.kick_min_displacement,
             max_displacement=self.kick_max_displacement,
             max_rotation=self.kick_max_rotation,
+            direction=self.kick_direction,
         )
 
     def __post_init__(self):
