@@ -429,11 +429,16 @@ def _relocatable(eval_args: list[str]) -> list[str]:
     for arg in eval_args:
         flag, _, value = arg.partition("=")
         if flag in ("--policy.path", "--output_dir"):
-            parts = Path(value).parts
-            start = max((i for i, p in enumerate(parts) if p in ("train", "eval")), default=0)
-            arg = f"{flag}={Path(*parts[start:])}"
+            arg = f"{flag}={_inside_work_dir(value)}"
         out.append(arg)
     return out
+
+
+def _inside_work_dir(path: str) -> str:
+    """``path`` from the work dir's ``train`` or ``eval`` folder on (the whole path if it has neither)."""
+    parts = Path(path).parts
+    start = max((i for i, p in enumerate(parts) if p in ("train", "eval")), default=0)
+    return str(Path(*parts[start:])) if parts else path
 
 
 def collect(collect_args: list[str], tier: Tier, root: Path, log: Path) -> None:
@@ -798,10 +803,12 @@ def _evaluation(
 
 
 def _latency(work: Path, name: str, variant: Variant, checkpoint: Path, tier: Tier) -> dict:
-    """Per-tick latency of a variant's checkpoint, measured in this process (cached beside its evaluations)."""
+    """Per-tick latency of a variant's checkpoint, measured in this process (cached beside its evaluations, and
+    like them reused after the work dir moved or was named relative instead of absolute)."""
     cache = work / "eval" / f"{name}_latency.json"
     cached = json.loads(cache.read_text()) if cache.exists() else {}
-    if cached.get("eval_args") != variant.eval_args or cached.get("checkpoint") != str(checkpoint):
+    same_checkpoint = _inside_work_dir(cached.get("checkpoint", "")) == _inside_work_dir(str(checkpoint))
+    if cached.get("eval_args") != variant.eval_args or not same_checkpoint:
         cached = {
             **checkpoint_tick_latency(checkpoint, variant.eval_args, tier.latency_ticks),
             "eval_args": variant.eval_args,

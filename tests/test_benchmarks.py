@@ -581,6 +581,27 @@ def test_cached_evaluation_is_reused_after_the_work_dir_moved_but_not_for_anothe
     assert len(calls) == 2 and any(a.endswith("000002/pretrained_model") for a in calls[-1])
 
 
+def test_cached_latency_is_reused_after_the_work_dir_moved_but_not_for_another_checkpoint(tmp_path, monkeypatch):
+    from lerobot_tdp import benchmark_runner
+
+    measured = []
+    monkeypatch.setattr(
+        benchmark_runner, "checkpoint_tick_latency", lambda ckpt, *a: measured.append(ckpt) or {"p99": 1.0}
+    )
+    spec = _load_example("benchmark_pusht").make_spec("state")
+
+    def latency(work: Path, step: int) -> dict:
+        ckpt = benchmark_runner.checkpoint_dir(work / "train" / "tdp", step)
+        return benchmark_runner._latency(work, "tdp", spec.variants["tdp"], ckpt, spec.tiers["smoke"])
+
+    assert latency(tmp_path / "first" / "work", 4) == {"p99": 1.0}
+    (tmp_path / "moved").mkdir()
+    (tmp_path / "first" / "work").rename(tmp_path / "moved" / "work")
+    assert latency(tmp_path / "moved" / "work", 4) == {"p99": 1.0} and len(measured) == 1  # reused
+    latency(tmp_path / "moved" / "work", 2)
+    assert len(measured) == 2 and measured[-1].parent.name == "000002"
+
+
 def test_cached_evaluation_is_not_reused_for_a_run_trained_again_in_the_same_place(tmp_path, monkeypatch):
     import os
 
