@@ -90,7 +90,11 @@ IMAGE_DEFAULT = ["tdp_n_obs1", "diffusion_n_obs1"]
 # The state GPU tier's two: TDP's recipe chosen on the long tier's validation seeds against LeRobot's DP as it comes
 GPU_DEFAULT = ["tdp_n_obs1", "diffusion"]
 
-CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier's 1.0 (validation only)
+CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier's 1.0 (chosen on validation: 10)
+# A second training seed (weight init, batch order, noise) of the image tier's two leaders: TDP's lead at weight 10
+# over DP on the evaluation seeds came from one training each, so its interval covers the seeds, not the trainings.
+REPLICA_SEED = 1001
+REPLICATED = ("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
@@ -139,6 +143,7 @@ RUNS = {
         for w in CHUNK_LOSS_DOSES
     },
 }
+RUNS |= {f"{name}_seed{REPLICA_SEED}": replace(RUNS[name], seed=REPLICA_SEED) for name in REPLICATED}
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -192,6 +197,8 @@ VARIANTS = {
     "tdp_n_obs1_sigma0_0.03_chunk_loss": Variant("tdp_n_obs1_sigma0_0.03_chunk_loss"),
     **{f"tdp_n_obs1_chunk_loss_{w}": Variant(f"tdp_n_obs1_chunk_loss_{w}") for w in CHUNK_LOSS_DOSES},
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
+    f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}": Variant(f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}"),
+    f"diffusion_n_obs1_seed{REPLICA_SEED}": Variant(f"diffusion_n_obs1_seed{REPLICA_SEED}", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
         "diffusion_n_obs1", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]
@@ -306,6 +313,18 @@ COMPARISONS = [
         for b in ("tdp_n_obs1_chunk_loss", "diffusion_n_obs1")
         for c in ("clean", "disturbed")
     ],
+    # the second trainings: against each other, against the other policy's first training, and against their own
+    *[
+        (a, b, c)
+        for a, b in (
+            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", f"diffusion_n_obs1_seed{REPLICA_SEED}"),
+            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", "diffusion_n_obs1"),
+            ("tdp_n_obs1_chunk_loss_10", f"diffusion_n_obs1_seed{REPLICA_SEED}"),
+            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", "tdp_n_obs1_chunk_loss_10"),
+            (f"diffusion_n_obs1_seed{REPLICA_SEED}", "diffusion_n_obs1"),
+        )
+        for c in ("clean", "disturbed")
+    ],
     # the image tier's decomposition: each inference mode of the same TDP weights against TDP, and against DP
     *[
         (a, b, c)
@@ -373,6 +392,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         tiers=with_kicks(TIERS if obs == "state" else IMAGE_TIERS),
         comparisons=COMPARISONS,
         train_common=matched_train_args if obs == "state" else image_train_args,
+        replicas={name: [name, f"{name}_seed{REPLICA_SEED}"] for name in REPLICATED},
         description=__doc__,
     )
 
