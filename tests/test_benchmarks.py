@@ -221,13 +221,32 @@ def test_pusht_benchmark_runs_share_the_budget_and_add_only_their_overrides(tmp_
     base = {k: train_args(spec, spec.runs[k], tier, tmp_path / "data", tmp_path / "out") for k in ("tdp", "diffusion")}
     for name, run in spec.runs.items():
         args = train_args(spec, run, tier, tmp_path / "data", tmp_path / "out")
-        assert args == base[run.policy_type] + run.train_args, name
+        seeded = [f"--seed={run.seed}" if a == "--seed=1000" else a for a in base[run.policy_type]]
+        assert args == seeded + run.train_args, name
     assert "--policy.horizon=16" in base["diffusion"] and "--policy.n_action_steps=8" in base["diffusion"]
     assert train_args(spec, spec.runs["tdp_sigma0_0.2"], tier, tmp_path, tmp_path)[-1] == "--policy.sigma0=0.2"
     assert {spec.variants[v].run for v in spec.default_variants} == {"tdp", "diffusion"}  # the default run trains two
     long = spec.tiers["cpu_long"]
     assert long.steps == 12000 and long.curve_steps == (3000, 6000) and long.eval_episodes == 200
     assert "--save_freq=3000" in train_args(spec, spec.runs["tdp"], long, tmp_path, tmp_path)
+
+
+def test_pusht_image_replicas_differ_from_their_first_training_in_the_seed_alone(tmp_path):
+    from lerobot_tdp.benchmark_runner import train_args
+
+    bench = _load_example("benchmark_pusht")
+    spec = bench.make_spec("image")
+    tier = spec.tiers["cpu"]
+    assert set(spec.replicas) == {"tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1"}
+    for recipe, names in spec.replicas.items():
+        assert names[0] == recipe and len(names) == 2
+        first, second = (spec.variants[n] for n in names)
+        base = train_args(spec, spec.runs[first.run], tier, tmp_path, tmp_path)
+        args = train_args(spec, spec.runs[second.run], tier, tmp_path, tmp_path)
+        assert "--seed=1000" in base and [a for a in args if a not in base] == ["--seed=1001"], recipe
+        assert len(args) == len(base) and second.eval_args == first.eval_args, recipe
+    names = set(spec.variants)
+    assert all(a in names and b in names for a, b, _ in spec.comparisons)
 
 
 def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):
