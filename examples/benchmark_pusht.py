@@ -94,7 +94,7 @@ CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier'
 # A second training seed (weight init, batch order, noise) of the image tier's two leaders: TDP's lead at weight 10
 # over DP on the evaluation seeds came from one training each, so its interval covers the seeds, not the trainings.
 REPLICA_SEED = 1001
-REPLICATED = ("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")
+SEED_REPLICAS = {name: f"{name}_seed{REPLICA_SEED}" for name in ("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")}
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
@@ -143,7 +143,7 @@ RUNS = {
         for w in CHUNK_LOSS_DOSES
     },
 }
-RUNS |= {f"{name}_seed{REPLICA_SEED}": replace(RUNS[name], seed=REPLICA_SEED) for name in REPLICATED}
+RUNS |= {seeded: replace(RUNS[name], seed=REPLICA_SEED) for name, seeded in SEED_REPLICAS.items()}
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -197,8 +197,6 @@ VARIANTS = {
     "tdp_n_obs1_sigma0_0.03_chunk_loss": Variant("tdp_n_obs1_sigma0_0.03_chunk_loss"),
     **{f"tdp_n_obs1_chunk_loss_{w}": Variant(f"tdp_n_obs1_chunk_loss_{w}") for w in CHUNK_LOSS_DOSES},
     "diffusion_n_obs1": Variant("diffusion_n_obs1", DP_DDIM10),
-    f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}": Variant(f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}"),
-    f"diffusion_n_obs1_seed{REPLICA_SEED}": Variant(f"diffusion_n_obs1_seed{REPLICA_SEED}", DP_DDIM10),
     "diffusion_n_obs1_n4": Variant("diffusion_n_obs1", [*DP_DDIM10, "--policy.n_action_steps=4"]),
     "diffusion_n_obs1_ddpm100": Variant(
         "diffusion_n_obs1", ["--policy.noise_scheduler_type=DDPM", "--policy.num_inference_steps=100"]
@@ -217,6 +215,8 @@ VARIANTS = {
     "tdp_distilled_ddim2": Variant("tdp_distilled"),
     "tdp_distilled_ddim10": Variant("tdp_distilled", ["--policy.num_inference_steps=10"]),
 }
+# a second training is evaluated as its first is
+VARIANTS |= {seeded: replace(VARIANTS[name], run=seeded) for name, seeded in SEED_REPLICAS.items()}
 DEFAULT = [
     "tdp",
     "tdp_ddim10",
@@ -316,12 +316,13 @@ COMPARISONS = [
     # the second trainings: against each other, against the other policy's first training, and against their own
     *[
         (a, b, c)
+        for tdp, dp in [("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")]
         for a, b in (
-            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", f"diffusion_n_obs1_seed{REPLICA_SEED}"),
-            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", "diffusion_n_obs1"),
-            ("tdp_n_obs1_chunk_loss_10", f"diffusion_n_obs1_seed{REPLICA_SEED}"),
-            (f"tdp_n_obs1_chunk_loss_10_seed{REPLICA_SEED}", "tdp_n_obs1_chunk_loss_10"),
-            (f"diffusion_n_obs1_seed{REPLICA_SEED}", "diffusion_n_obs1"),
+            (SEED_REPLICAS[tdp], SEED_REPLICAS[dp]),
+            (SEED_REPLICAS[tdp], dp),
+            (tdp, SEED_REPLICAS[dp]),
+            (SEED_REPLICAS[tdp], tdp),
+            (SEED_REPLICAS[dp], dp),
         )
         for c in ("clean", "disturbed")
     ],
@@ -392,7 +393,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         tiers=with_kicks(TIERS if obs == "state" else IMAGE_TIERS),
         comparisons=COMPARISONS,
         train_common=matched_train_args if obs == "state" else image_train_args,
-        replicas={name: [name, f"{name}_seed{REPLICA_SEED}"] for name in REPLICATED},
+        replicas={name: [name, seeded] for name, seeded in SEED_REPLICAS.items()},
         description=__doc__,
     )
 
