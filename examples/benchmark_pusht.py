@@ -94,7 +94,8 @@ CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier'
 # A second training seed (weight init, batch order, noise) of the image tier's two leaders: TDP's lead at weight 10
 # over DP on the evaluation seeds came from one training each, so its interval covers the seeds, not the trainings.
 REPLICA_SEED = 1001
-SEED_REPLICAS = {name: f"{name}_seed{REPLICA_SEED}" for name in ("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")}
+REPLICATED = ("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")  # (TDP, DP): the image tier's winner and its baseline
+SEED_REPLICAS = {name: f"{name}_seed{REPLICA_SEED}" for name in REPLICATED}
 # trained runs: the policy type and its own flags. Every run gets the same data and budget.
 RUNS = {
     "tdp": Run("tdp"),
@@ -316,7 +317,7 @@ COMPARISONS = [
     # the second trainings: against each other, against the other policy's first training, and against their own
     *[
         (a, b, c)
-        for tdp, dp in [("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")]
+        for tdp, dp in [REPLICATED]
         for a, b in (
             (SEED_REPLICAS[tdp], SEED_REPLICAS[dp]),
             (SEED_REPLICAS[tdp], dp),
@@ -394,6 +395,7 @@ def make_spec(obs: str) -> BenchmarkSpec:
         comparisons=COMPARISONS,
         train_common=matched_train_args if obs == "state" else image_train_args,
         replicas={name: [name, seeded] for name, seeded in SEED_REPLICAS.items()},
+        replica_comparisons=[REPLICATED],  # over both trainings of each
         description=__doc__,
     )
 

@@ -44,6 +44,7 @@ from .benchmarks import (
     markdown_table,
     options_over_trainings_table,
     recipe_comparisons_table,
+    recipes_paired_over_seeds_table,
     replicas_table,
     run_cli,
     train_samples_per_s,
@@ -164,7 +165,9 @@ class BenchmarkSpec:
     # Recipes trained more than once: recipe → its variants that differ only in the run's training seed; the
     # results' markdown shows each score's mean and range over the trainings evaluated (the spread between them).
     replicas: dict[str, list[str]] = field(default_factory=dict)
-    # Recipe pairs (keys of ``replicas``) compared over their trainings: Welch's interval on the difference of means.
+    # Recipe pairs (keys of ``replicas``) compared over their trainings: Welch's interval on the difference of means
+    # (the spread between trainings sets its width), and the per-seed difference of the recipes' means over their
+    # trainings with a paired bootstrap over the seeds (the evaluation seeds' noise alone).
     replica_comparisons: list[tuple[str, str]] = field(default_factory=list)
     # Inference-time options against their base over the same trainings (keys of ``replicas``, position i of both
     # is training i): paired per seed within each training, so the spread between trainings cancels.
@@ -768,6 +771,7 @@ def run_benchmark(
         comparisons_table(pool, pairs),
         replicas_table(results, spec.replicas),
         recipe_comparisons_table(results, spec.replicas, spec.replica_comparisons),
+        recipes_paired_over_seeds_table(results, spec.replicas, spec.replica_comparisons),
         options_over_trainings_table(results, spec.replicas, spec.option_comparisons),
     ]
     extra = "\n\n".join(t for t in tables if t)

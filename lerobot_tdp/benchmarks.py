@@ -222,23 +222,26 @@ def scores_from_eval(eval_info: dict, lengths: list[int] | None = None) -> dict:
     }
 
 
+def episode_outcomes(results: dict, name: str, condition: str, metric: str) -> np.ndarray:
+    """Per-episode outcomes of one policy (n,): ``success`` / ``crushed`` in points of %, ``max_reward`` as is."""
+    episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
+    if episodes is None:
+        raise ValueError(
+            f"results['policies']['{name}']['{condition}'] has no per-episode outcomes "
+            "('episodes'); rerun the benchmark."
+        )
+    if metric not in episodes:
+        raise ValueError(f"unknown metric {metric!r}; expected one of {sorted(episodes)}.")
+    scale = 100.0 if metric in ("success", "crushed") else 1.0
+    return np.asarray(episodes[metric], dtype=float) * scale
+
+
 def episode_differences(results: dict, a: str, b: str, condition: str, metric: str) -> np.ndarray:
     """Per-episode m_a − m_b on the same seeds (n,): ``success`` / ``crushed`` in points of %, ``max_reward`` as is."""
-    outcomes = []
-    for name in (a, b):
-        episodes = results["policies"].get(name, {}).get(condition, {}).get("episodes")
-        if episodes is None:
-            raise ValueError(
-                f"results['policies']['{name}']['{condition}'] has no per-episode outcomes "
-                "('episodes'); rerun the benchmark."
-            )
-        if metric not in episodes:
-            raise ValueError(f"unknown metric {metric!r}; expected one of {sorted(episodes)}.")
-        outcomes.append(np.asarray(episodes[metric], dtype=float))
+    outcomes = [episode_outcomes(results, name, condition, metric) for name in (a, b)]
     if len(outcomes[0]) != len(outcomes[1]):
         raise ValueError(f"'{a}' has {len(outcomes[0])} {condition} episodes, '{b}' has {len(outcomes[1])}.")
-    scale = 100.0 if metric in ("success", "crushed") else 1.0
-    return (outcomes[0] - outcomes[1]) * scale
+    return outcomes[0] - outcomes[1]
 
 
 def paired_difference(
@@ -416,11 +419,11 @@ def recipe_comparisons_table(results: dict, replicas: dict[str, list[str]], pair
     pairs = [(a, b) for a, b in pairs if len(present.get(a, [])) >= 2 and len(present.get(b, [])) >= 2]
     if not pairs:
         return ""
-    metrics = [("pc_success", "success"), ("pc_crushed", "crushed")]
+    metrics = [("pc_success", "success points"), ("avg_max_reward", "avg max reward"), ("pc_crushed", "crushed points")]
     shown = [(key, label) for key, label in metrics if key in policies[present[pairs[0][0]][0]]["clean"]]
     lines = [
         "| recipes (trainings) | condition | "
-        + " | ".join(f"{label} points a − b (Welch 95 % CI over trainings)" for _, label in shown)
+        + " | ".join(f"{label} a − b (Welch 95 % CI over trainings)" for _, label in shown)
         + " |",
         "|---|---|" + "---|" * len(shown),
     ]
@@ -429,7 +432,73 @@ def recipe_comparisons_table(results: dict, replicas: dict[str, list[str]], pair
             cells = []
             for key, _ in shown:
                 d = recipe_difference(results, present[a], present[b], condition, key)
-                cells.append(f"{d['mean']:+.1f} ({d['ci95_low']:+.1f} … {d['ci95_high']:+.1f})")
+                digits = 3 if key == "avg_max_reward" else 1
+                cells.append(f"{d['mean']:+.{digits}f} ({d['ci95_low']:+.{digits}f} … {d['ci95_high']:+.{digits}f})")
+            trainings = f"{len(present[a])} vs {len(present[b])}"
+            lines.append(f"| {a} − {b} ({trainings}) | {condition} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def recipe_paired_over_seeds(
+    results: dict,
+    a: list[str],
+    b: list[str],
+    condition: str,
+    metric: str = "success",
+    num_resamples: int = 10_000,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Two recipes on the same seeds, each seed's outcome averaged over the recipe's trainings first: the mean
+    per-seed difference with a 95 % paired-bootstrap interval over the seeds. The interval holds for these
+    trainings (the spread between trainings is not in it: ``recipe_difference`` carries that); it is the
+    pooled form of ``paired_difference`` for recipes with several trainings each.
+
+        d_j = (1/|a|) Σ_i m(a_i, seed_j) − (1/|b|) Σ_k m(b_k, seed_j),  mean = Σ_j d_j / n
+    """
+    if not a or not b:
+        raise ValueError(f"recipe_paired_over_seeds needs one or more trainings of each recipe, got {a} against {b}.")
+    per_seed = []  # each recipe's per-seed mean over its trainings
+    for names in (a, b):
+        outcomes = [episode_outcomes(results, n, condition, metric) for n in names]  # each (n,)
+        if len({len(o) for o in outcomes}) > 1:
+            raise ValueError(f"the trainings {names} have {[len(o) for o in outcomes]} {condition} episodes.")
+        per_seed.append(np.mean(outcomes, axis=0))  # (n,)
+    if len(per_seed[0]) != len(per_seed[1]):
+        raise ValueError(f"{a} have {len(per_seed[0])} {condition} episodes, {b} have {len(per_seed[1])}.")
+    d = per_seed[0] - per_seed[1]  # (n,)
+    resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)  # (R,)
+    return {
+        "mean": float(d.mean()),
+        "ci95_low": float(np.percentile(resampled, 2.5)),
+        "ci95_high": float(np.percentile(resampled, 97.5)),
+    }
+
+
+def recipes_paired_over_seeds_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
+    """Markdown rows of ``recipe_paired_over_seeds`` for the (recipe a, recipe b) pairs that
+    ``recipe_comparisons_table`` shows (two or more trainings of each in ``results``): success, avg max reward, and
+    crushes where the results record them, per condition. Empty when no pair qualifies."""
+    policies = results["policies"]
+    present = {recipe: [n for n in names if n in policies] for recipe, names in replicas.items()}
+    pairs = [(a, b) for a, b in pairs if len(present.get(a, [])) >= 2 and len(present.get(b, [])) >= 2]
+    if not pairs:
+        return ""
+    metrics = [("success", "success points"), ("max_reward", "avg max reward"), ("crushed", "crushed points")]
+    episodes = policies[present[pairs[0][0]][0]]["clean"]["episodes"]
+    shown = [(key, label) for key, label in metrics if key in episodes]
+    lines = [
+        "| recipes (trainings), per seed averaged over trainings | condition | "
+        + " | ".join(f"{label} a − b (95 % CI over seeds)" for _, label in shown)
+        + " |",
+        "|---|---|" + "---|" * len(shown),
+    ]
+    for a, b in pairs:
+        for condition in ("clean", "disturbed"):
+            cells = []
+            for key, _ in shown:
+                d = recipe_paired_over_seeds(results, present[a], present[b], condition, key)
+                digits = 3 if key == "max_reward" else 1
+                cells.append(f"{d['mean']:+.{digits}f} ({d['ci95_low']:+.{digits}f} … {d['ci95_high']:+.{digits}f})")
             trainings = f"{len(present[a])} vs {len(present[b])}"
             lines.append(f"| {a} − {b} ({trainings}) | {condition} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

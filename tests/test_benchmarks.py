@@ -247,6 +247,7 @@ def test_pusht_image_replicas_differ_from_their_first_training_in_the_seed_alone
         assert len(args) == len(base) and second.eval_args == first.eval_args, recipe
     names = set(spec.variants)
     assert all(a in names and b in names for a, b, _ in spec.comparisons)
+    assert spec.replica_comparisons == [("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")]
 
 
 def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):
@@ -368,6 +369,43 @@ def test_recipes_are_compared_over_their_trainings_with_welchs_interval():
         f"| +0.0 ({-crush_half:+.1f} … {crush_half:+.1f}) |"
     )
     assert recipe_comparisons_table(results, replicas, [("a", "c")]) == ""
+
+
+def test_recipes_are_paired_per_seed_after_averaging_each_over_its_trainings():
+    from lerobot_tdp.benchmarks import recipe_paired_over_seeds, recipes_paired_over_seeds_table
+
+    def entry(rewards):
+        episodes = {"success": [r > 0.9 for r in rewards], "max_reward": list(rewards)}
+        scores = {"pc_success": 100.0 * np.mean(episodes["success"]), "avg_max_reward": float(np.mean(rewards))}
+        return {c: {**scores, "episodes": episodes} for c in ("clean", "disturbed")}
+
+    rng = np.random.default_rng(0)
+    base = rng.uniform(0.0, 0.8, 50)  # (50,) per-seed difficulty both recipes share
+    a = {"a": entry(base + 0.2), "a_seed1": entry(base + 0.1)}  # recipe a: +0.15 over its trainings
+    b = {"b": entry(base), "b_seed1": entry(base + 0.05), "b_seed2": entry(base - 0.05)}  # recipe b: +0.0
+    results = {"policies": {**a, **b, "c": entry(base), "short": entry(base[:10])}}
+    d = recipe_paired_over_seeds(results, list(a), list(b), "clean", "max_reward")
+    # every seed's difference is 0.15: the seeds' shared difficulty cancels in the pairing, the interval collapses
+    assert d["mean"] == pytest.approx(0.15) and d["ci95_low"] == pytest.approx(0.15)
+    assert d["ci95_high"] == pytest.approx(0.15)
+    s = recipe_paired_over_seeds(results, list(a), list(b), "clean", "success")  # in points: a wins where base > 0.7
+    expected = 100 * (
+        np.mean([(base + 0.2) > 0.9, (base + 0.1) > 0.9], axis=0)
+        - np.mean([base > 0.9, (base + 0.05) > 0.9, (base - 0.05) > 0.9], axis=0)
+    )
+    assert s["mean"] == pytest.approx(expected.mean()) and s["ci95_low"] < s["mean"] < s["ci95_high"]
+    with pytest.raises(ValueError, match=r"the trainings \['short', 'c'\] have \[10, 50\] clean episodes"):
+        recipe_paired_over_seeds(results, list(a), ["short", "c"], "clean", "max_reward")
+    with pytest.raises(ValueError, match=r"have 50 clean episodes, \['short'\] have 10"):
+        recipe_paired_over_seeds(results, list(a), ["short"], "clean", "max_reward")
+    with pytest.raises(ValueError, match="one or more trainings"):
+        recipe_paired_over_seeds(results, list(a), [], "clean", "max_reward")
+
+    replicas = {"a": list(a), "b": list(b), "c": ["c", "c_seed1"]}
+    rows = recipes_paired_over_seeds_table(results, replicas, [("a", "b"), ("a", "c")]).splitlines()
+    assert len(rows) == 4 and "avg max reward a − b (95 % CI over seeds)" in rows[0]  # c has one training only
+    assert rows[2].startswith("| a − b (2 vs 3) | clean | ") and rows[2].endswith("| +0.150 (+0.150 … +0.150) |")
+    assert recipes_paired_over_seeds_table(results, replicas, [("a", "c")]) == ""
 
 
 def test_an_inference_option_is_paired_with_its_base_within_each_training():
