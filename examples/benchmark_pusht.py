@@ -85,8 +85,10 @@ def with_kicks(tiers: dict[str, Tier]) -> dict[str, Tier]:
     return {name: replace(tier, extra={**KICKS, **tier.extra}) for name, tier in tiers.items()}
 
 
-# The two policies the image tiers compare, both with one observation step (cpu_1500 ran tdp and diffusion).
-IMAGE_DEFAULT = ["tdp_n_obs1", "diffusion_n_obs1"]
+# The two policies the image tiers compare, both with one observation step: TDP with the chunk loss at the weight
+# chosen on the validation seeds (README, image Push-T), and DP. The tier was first trained with the paper's recipe
+# (tdp_n_obs1) as TDP; cpu_1500 ran tdp and diffusion.
+IMAGE_DEFAULT = ["tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1"]
 # The state GPU tier's two: TDP's recipe chosen on the long tier's validation seeds against LeRobot's DP as it comes
 GPU_DEFAULT = ["tdp_n_obs1", "diffusion"]
 
