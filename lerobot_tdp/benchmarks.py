@@ -10,6 +10,7 @@ import re
 import shlex
 import subprocess
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -244,6 +245,17 @@ def episode_differences(results: dict, a: str, b: str, condition: str, metric: s
     return outcomes[0] - outcomes[1]
 
 
+def bootstrap_mean(d: np.ndarray, num_resamples: int = 10_000, seed: int = 0) -> dict[str, float]:
+    """The mean of per-seed differences ``d`` (n,) with a 95 % bootstrap interval: the 2.5 / 97.5 percentiles of
+    the means of ``num_resamples`` resamples of the seeds."""
+    resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)  # (R,)
+    return {
+        "mean": float(d.mean()),
+        "ci95_low": float(np.percentile(resampled, 2.5)),
+        "ci95_high": float(np.percentile(resampled, 97.5)),
+    }
+
+
 def paired_difference(
     results: dict, a: str, b: str, condition: str, metric: str = "success", num_resamples: int = 10_000, seed: int = 0
 ) -> dict[str, float]:
@@ -253,13 +265,7 @@ def paired_difference(
 
         d_i = m_a(seed_i) − m_b(seed_i),  mean = Σ d_i / n,  CI = 2.5 / 97.5 percentiles of resampled means
     """
-    d = episode_differences(results, a, b, condition, metric)  # (n,)
-    resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)
-    return {
-        "mean": float(d.mean()),
-        "ci95_low": float(np.percentile(resampled, 2.5)),
-        "ci95_high": float(np.percentile(resampled, 97.5)),
-    }
+    return bootstrap_mean(episode_differences(results, a, b, condition, metric), num_resamples, seed)
 
 
 def paired_over_trainings(
@@ -411,32 +417,48 @@ def recipe_difference(results: dict, a: list[str], b: list[str], condition: str,
     return {"mean": float(diff), "ci95_low": float(diff - half), "ci95_high": float(diff + half), "df": float(df)}
 
 
-def recipe_comparisons_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
-    """Markdown rows of ``recipe_difference`` for (recipe a, recipe b) pairs with two or more trainings of each in
-    ``results``: success, and crushes where the results record them, per condition. Empty when no pair qualifies."""
+def _recipe_pairs_table(
+    results: dict,
+    replicas: dict[str, list[str]],
+    pairs: list[tuple[str, str]],
+    title: str,
+    interval: str,
+    metrics: list[tuple[str, str]],
+    difference: Callable[[dict, list[str], list[str], str, str], dict[str, float]],
+) -> str:
+    """Markdown rows of ``difference(results, trainings a, trainings b, condition, key)`` for the (recipe a,
+    recipe b) pairs with two or more trainings of each in ``results``, per condition, for the (key, label)
+    ``metrics`` the first recipe's clean entry or its episodes record. Empty when no pair qualifies."""
     policies = results["policies"]
     present = {recipe: [n for n in names if n in policies] for recipe, names in replicas.items()}
     pairs = [(a, b) for a, b in pairs if len(present.get(a, [])) >= 2 and len(present.get(b, [])) >= 2]
     if not pairs:
         return ""
-    metrics = [("pc_success", "success points"), ("avg_max_reward", "avg max reward"), ("pc_crushed", "crushed points")]
-    shown = [(key, label) for key, label in metrics if key in policies[present[pairs[0][0]][0]]["clean"]]
+    clean = policies[present[pairs[0][0]][0]]["clean"]
+    shown = [(key, label) for key, label in metrics if key in clean or key in clean.get("episodes", {})]
     lines = [
-        "| recipes (trainings) | condition | "
-        + " | ".join(f"{label} a − b (Welch 95 % CI over trainings)" for _, label in shown)
-        + " |",
+        f"| {title} | condition | " + " | ".join(f"{label} a − b ({interval})" for _, label in shown) + " |",
         "|---|---|" + "---|" * len(shown),
     ]
     for a, b in pairs:
         for condition in ("clean", "disturbed"):
             cells = []
             for key, _ in shown:
-                d = recipe_difference(results, present[a], present[b], condition, key)
-                digits = 3 if key == "avg_max_reward" else 1
+                d = difference(results, present[a], present[b], condition, key)
+                digits = 3 if "reward" in key else 1
                 cells.append(f"{d['mean']:+.{digits}f} ({d['ci95_low']:+.{digits}f} … {d['ci95_high']:+.{digits}f})")
             trainings = f"{len(present[a])} vs {len(present[b])}"
             lines.append(f"| {a} − {b} ({trainings}) | {condition} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def recipe_comparisons_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
+    """Markdown rows of ``recipe_difference`` for (recipe a, recipe b) pairs with two or more trainings of each in
+    ``results``: success, avg max reward, and crushes where the results record them, per condition. Empty when no
+    pair qualifies."""
+    metrics = [("pc_success", "success points"), ("avg_max_reward", "avg max reward"), ("pc_crushed", "crushed points")]
+    title, interval = "recipes (trainings)", "Welch 95 % CI over trainings"
+    return _recipe_pairs_table(results, replicas, pairs, title, interval, metrics, recipe_difference)
 
 
 def recipe_paired_over_seeds(
@@ -465,43 +487,16 @@ def recipe_paired_over_seeds(
         per_seed.append(np.mean(outcomes, axis=0))  # (n,)
     if len(per_seed[0]) != len(per_seed[1]):
         raise ValueError(f"{a} have {len(per_seed[0])} {condition} episodes, {b} have {len(per_seed[1])}.")
-    d = per_seed[0] - per_seed[1]  # (n,)
-    resampled = d[np.random.default_rng(seed).integers(0, len(d), (num_resamples, len(d)))].mean(axis=1)  # (R,)
-    return {
-        "mean": float(d.mean()),
-        "ci95_low": float(np.percentile(resampled, 2.5)),
-        "ci95_high": float(np.percentile(resampled, 97.5)),
-    }
+    return bootstrap_mean(per_seed[0] - per_seed[1], num_resamples, seed)
 
 
 def recipes_paired_over_seeds_table(results: dict, replicas: dict[str, list[str]], pairs: list[tuple[str, str]]) -> str:
     """Markdown rows of ``recipe_paired_over_seeds`` for the (recipe a, recipe b) pairs that
     ``recipe_comparisons_table`` shows (two or more trainings of each in ``results``): success, avg max reward, and
     crushes where the results record them, per condition. Empty when no pair qualifies."""
-    policies = results["policies"]
-    present = {recipe: [n for n in names if n in policies] for recipe, names in replicas.items()}
-    pairs = [(a, b) for a, b in pairs if len(present.get(a, [])) >= 2 and len(present.get(b, [])) >= 2]
-    if not pairs:
-        return ""
     metrics = [("success", "success points"), ("max_reward", "avg max reward"), ("crushed", "crushed points")]
-    episodes = policies[present[pairs[0][0]][0]]["clean"]["episodes"]
-    shown = [(key, label) for key, label in metrics if key in episodes]
-    lines = [
-        "| recipes (trainings), per seed averaged over trainings | condition | "
-        + " | ".join(f"{label} a − b (95 % CI over seeds)" for _, label in shown)
-        + " |",
-        "|---|---|" + "---|" * len(shown),
-    ]
-    for a, b in pairs:
-        for condition in ("clean", "disturbed"):
-            cells = []
-            for key, _ in shown:
-                d = recipe_paired_over_seeds(results, present[a], present[b], condition, key)
-                digits = 3 if key == "max_reward" else 1
-                cells.append(f"{d['mean']:+.{digits}f} ({d['ci95_low']:+.{digits}f} … {d['ci95_high']:+.{digits}f})")
-            trainings = f"{len(present[a])} vs {len(present[b])}"
-            lines.append(f"| {a} − {b} ({trainings}) | {condition} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    title, interval = "recipes (trainings), per seed averaged over trainings", "95 % CI over seeds"
+    return _recipe_pairs_table(results, replicas, pairs, title, interval, metrics, recipe_paired_over_seeds)
 
 
 def train_samples_per_s(train_log: str) -> float:
