@@ -18,6 +18,14 @@ tick 150 (a pusher that wanders between plans moves but does not push).
 holding still and how many episodes beat it by more than 0.05 and 0.2 (whether a policy pushes at all).
 ``--disturbed`` holds the agent still in ``--env.type=pusht_disturbed`` (its default kicks, the benchmarks'), and
 rates the results file's disturbed episodes: what the kicks alone give an agent that does not move.
+
+    python examples/trace_pusht.py --hold_still --kept_under_kicks --seeds 100000 100100 \
+        --compare_with examples/results/pusht_image_cpu.json --against diffusion_n_obs1
+
+``--kept_under_kicks`` holds still both ways and gives, per policy, the share of its clean gain over holding still
+that it keeps under the kicks (a policy that pushes further has more for a kick to undo, so the share, not the
+drop, says which reacts better), with a 95 % bootstrap interval over the seeds; ``--against`` adds each policy's
+share minus that policy's, on the same resamples.
 """
 
 from __future__ import annotations
@@ -105,6 +113,52 @@ def gains_over(baseline: list[float], results: dict, condition: str = "clean") -
     return gains
 
 
+def share_kept(
+    still: dict[str, list[float]],
+    results: dict,
+    against: str | None = None,
+    num_resamples: int = 10_000,
+    seed: int = 0,
+) -> dict:
+    """Per policy of ``results`` with both conditions: the share of its clean gain over holding still (``still``:
+    max reward per seed, clean and disturbed) that it keeps under the kicks, with a 95 % bootstrap interval over
+    the seeds (both sums resampled together); with ``against``, each policy's share minus its share on the same
+    resamples (paired: every policy meets the same seeds).
+
+        share = Σ_j (m_disturbed(j) − h_disturbed(j)) / Σ_j (m_clean(j) − h_clean(j))
+    """
+    held = {c: np.asarray(still[c], dtype=float) for c in ("clean", "disturbed")}  # each (N,)
+    n = len(held["clean"])
+    picks = np.random.default_rng(seed).integers(0, n, (num_resamples, n))  # (R, N), one draw for every policy
+    shares, resampled = {}, {}
+    for name, entry in results["policies"].items():
+        if "clean" not in entry or "disturbed" not in entry:
+            continue
+        per_seed = {}  # the gain over holding still, seed by seed
+        for condition, h in held.items():
+            reached = np.asarray(entry[condition]["episodes"]["max_reward"], dtype=float)  # (N,)
+            if len(reached) != n:
+                raise ValueError(f"{name}: {len(reached)} {condition} episodes, but holding still ran {n} seeds")
+            per_seed[condition] = reached - h  # (N,)
+        resampled[name] = per_seed["disturbed"][picks].sum(axis=1) / per_seed["clean"][picks].sum(axis=1)  # (R,)
+        shares[name] = {
+            "gain_clean": float(per_seed["clean"].mean()),
+            "gain_disturbed": float(per_seed["disturbed"].mean()),
+            "share_kept": float(per_seed["disturbed"].sum() / per_seed["clean"].sum()),
+            "share_kept_ci95": [float(np.percentile(resampled[name], q)) for q in (2.5, 97.5)],
+        }
+    if against is not None:
+        if against not in resampled:
+            raise ValueError(
+                f"--against {against!r}: not a policy of the results with both conditions {sorted(shares)}"
+            )
+        for name, entry in shares.items():
+            difference = resampled[name] - resampled[against]  # (R,)
+            entry[f"share_kept_minus_{against}"] = entry["share_kept"] - shares[against]["share_kept"]
+            entry[f"share_kept_minus_{against}_ci95"] = [float(np.percentile(difference, q)) for q in (2.5, 97.5)]
+    return shares
+
+
 def dataset_lead(root: Path) -> dict:
     """How far the demonstrations' actions lead the agent position recorded beside them (``action_lead_px``), and
     how much their action changes from one tick to the next within an episode."""
@@ -163,6 +217,10 @@ def main() -> None:
     parser.add_argument("--hold_still", action="store_true", help="run no policy: hold the agent where it starts")
     parser.add_argument("--compare_with", type=Path, default=None, help="with --hold_still: a results file to rate")
     parser.add_argument("--disturbed", action="store_true", help="with --hold_still: hold still under the kicks")
+    parser.add_argument(
+        "--kept_under_kicks", action="store_true", help="with --compare_with: the share of each gain the kicks leave"
+    )
+    parser.add_argument("--against", default=None, help="with --kept_under_kicks: the policy to pair the shares with")
     parser.add_argument("--seeds", type=int, nargs=2, default=(50000, 50060), metavar=("FIRST", "END"))
     parser.add_argument("--overrides", default="", help="policy config overrides, e.g. boundary_candidates=8,k=2")
     parser.add_argument("--out", type=Path, default=None, help="write every tick of every episode as JSON")
@@ -175,6 +233,17 @@ def main() -> None:
         parser.error("give either --checkpoint, --hold_still or --lead_of_dataset")
     if (args.compare_with or args.disturbed) and not args.hold_still:
         parser.error("--compare_with and --disturbed go with --hold_still")
+    if (args.kept_under_kicks and (not args.compare_with or args.disturbed)) or (
+        args.against and not args.kept_under_kicks
+    ):
+        parser.error("--kept_under_kicks goes with --compare_with (it holds still both ways), --against with it")
+    if args.kept_under_kicks:
+        envs = {"clean": make_pusht_env("state"), "disturbed": make_kicked_state_env()}
+        still = {c: [hold_still_episode(env, s)["max_reward"] for s in range(*args.seeds)] for c, env in envs.items()}
+        results = json.loads(args.compare_with.read_text())
+        summary = {c: {"avg_max_reward_holding_still": float(np.mean(r))} for c, r in still.items()}
+        print(json.dumps({**summary, "policies": share_kept(still, results, args.against)}, indent=2))
+        return
     if args.hold_still:
         env = make_kicked_state_env() if args.disturbed else make_pusht_env("state")
         held = [hold_still_episode(env, seed) for seed in range(*args.seeds)]

@@ -1263,6 +1263,39 @@ def test_holding_still_keeps_the_t_where_it_starts_and_rates_each_policy_seed_by
     assert list(kicked) == ["pushes"] and kicked["pushes"]["gain_over_holding_still"] == pytest.approx(0.3 / 3)
 
 
+def test_the_share_of_a_gain_kept_under_the_kicks_is_paired_over_the_same_seeds():
+    trace = _load_example("trace_pusht")
+    rng = np.random.default_rng(0)
+    still = {"clean": list(rng.uniform(0.0, 0.2, 40)), "disturbed": list(rng.uniform(0.0, 0.2, 40))}
+    gain = rng.uniform(0.1, 0.5, 40)  # (40,) what pushing adds on each seed
+
+    def pusher(kept):  # keeps the share `kept` of its clean gain on every seed
+        return {
+            "clean": {"episodes": {"max_reward": list(np.array(still["clean"]) + gain)}},
+            "disturbed": {"episodes": {"max_reward": list(np.array(still["disturbed"]) + kept * gain)}},
+        }
+
+    results = {"policies": {"keeps_half": pusher(0.5), "keeps_most": pusher(0.8), "clean_only": {"clean": {}}}}
+    shares = trace.share_kept(still, results, against="keeps_half")
+    assert set(shares) == {"keeps_half", "keeps_most"}  # clean_only has no disturbed episodes to rate
+    half, most = shares["keeps_half"], shares["keeps_most"]
+    assert half["share_kept"] == pytest.approx(0.5) and half["share_kept_ci95"] == pytest.approx([0.5, 0.5])
+    assert most["gain_clean"] == pytest.approx(gain.mean()) and most["gain_disturbed"] == pytest.approx(
+        0.8 * gain.mean()
+    )
+    # every seed keeps the same share: the seeds' spread cancels in the ratio and in the pairing
+    assert most["share_kept_minus_keeps_half"] == pytest.approx(0.3)
+    assert most["share_kept_minus_keeps_half_ci95"] == pytest.approx([0.3, 0.3])
+    noisy = pusher(0.5)
+    noisy["disturbed"]["episodes"]["max_reward"] = list(np.array(still["disturbed"]) + gain * rng.uniform(0, 1, 40))
+    low, high = trace.share_kept(still, {"policies": {"noisy": noisy}})["noisy"]["share_kept_ci95"]
+    assert low < 0.5 < high and high - low > 0.05
+    with pytest.raises(ValueError, match="not a policy of the results"):
+        trace.share_kept(still, results, against="clean_only")
+    with pytest.raises(ValueError, match="keeps_half: 40 clean episodes, but holding still ran 39 seeds"):
+        trace.share_kept({c: r[:39] for c, r in still.items()}, results)
+
+
 def _kicks_lerobot_eval_meets_holding_still(seed: int, ticks: int) -> list[dict]:
     """The kicks of ``--env.type=pusht_disturbed``'s vector env (the one lerobot-eval builds) on ``seed`` while
     the agent holds still for ``ticks`` ticks (fewer than an episode, so no autoreset clears them)."""
