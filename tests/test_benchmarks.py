@@ -199,7 +199,8 @@ def _load_example(name):
 def test_pusht_benchmark_default_policies_per_observation_and_tier():
     bench = _load_example("benchmark_pusht")
     image = bench.with_default_policies("image", ["--tier=cpu"])
-    assert image == ["--tier=cpu", "--policies=tdp_n_obs1,diffusion_n_obs1"]
+    assert image == ["--tier=cpu", "--policies=tdp_n_obs1_chunk_loss_10,diffusion_n_obs1"]  # the validated dose
+    assert bench.with_default_policies("image", ["--tier=gpu"]) == ["--tier=gpu", image[1]]  # the same pair
     long = bench.with_default_policies("state", ["--tier=cpu_long"])
     assert long == ["--tier=cpu_long", "--policies=" + ",".join(bench.LONG)]
     gpu = bench.with_default_policies("state", ["--tier=gpu"])
