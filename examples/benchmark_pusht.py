@@ -220,6 +220,18 @@ VARIANTS = {
 }
 # a second training is evaluated as its first is
 VARIANTS |= {seeded: replace(VARIANTS[name], run=seeded) for name, seeded in SEED_REPLICAS.items()}
+# TDP's inference modes on the image tier's winner (validation). The first decomposition (tdp_n_obs1_*) ran on the
+# paper's recipe, which hardly moved the block; weight 10 pushes, so the modes may now differ, under the kicks above
+# all: the warm start and the field alone led the 6k state tier disturbed, and the field fed the chunk-start
+# observation shows what the fresh one adds.
+IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
+IMAGE_WINNER_MODES = {
+    "warm_start": [*WARM, "--policy.warm_start_strength=0.5"],
+    "stream_only": ["--policy.inference_mode=stream_only"],
+    "open_loop_stream": ["--policy.inference_mode=open_loop_stream"],
+    "n4": ["--policy.n_action_steps=4"],
+}
+VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 DEFAULT = [
     "tdp",
     "tdp_ddim10",
@@ -343,6 +355,12 @@ COMPARISONS = [
         for c in ("clean", "disturbed")
     ],
     *[("tdp_n_obs1_ddim10", "diffusion_n_obs1", c) for c in ("clean", "disturbed")],
+    *[
+        (f"{IMAGE_WINNER}_{mode}", b, c)
+        for mode in IMAGE_WINNER_MODES
+        for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]])
+        for c in ("clean", "disturbed")
+    ],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),
