@@ -92,7 +92,8 @@ IMAGE_DEFAULT = ["tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1"]
 # The state GPU tier's two: TDP's recipe chosen on the long tier's validation seeds against LeRobot's DP as it comes
 GPU_DEFAULT = ["tdp_n_obs1", "diffusion"]
 
-CHUNK_LOSS_DOSES = (3, 10)  # chunk_prediction_loss_weight above the image tier's 1.0 (chosen on validation: 10)
+# chunk_prediction_loss_weight above the image tier's 1.0: 10 was chosen on validation over 3; 30 is its next dose
+CHUNK_LOSS_DOSES = (3, 10, 30)
 # A second training seed (weight init, batch order, noise) of the image tier's two leaders: TDP's lead at weight 10
 # over DP on the evaluation seeds came from one training each, so its interval covers the seeds, not the trainings.
 REPLICA_SEED = 1001
