@@ -224,13 +224,10 @@ VARIANTS |= {seeded: replace(VARIANTS[name], run=seeded) for name, seeded in SEE
 # TDP's inference modes on the image tier's winner (validation). The first decomposition (tdp_n_obs1_*) ran on the
 # paper's recipe, which hardly moved the block; weight 10 pushes, so the modes may now differ, under the kicks above
 # all: the warm start and the field alone led the 6k state tier disturbed, and the field fed the chunk-start
-# observation shows what the fresh one adds.
+# observation shows what the fresh one adds. The flags are the state tier's variants of the same names.
 IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
 IMAGE_WINNER_MODES = {
-    "warm_start": [*WARM, "--policy.warm_start_strength=0.5"],
-    "stream_only": ["--policy.inference_mode=stream_only"],
-    "open_loop_stream": ["--policy.inference_mode=open_loop_stream"],
-    "n4": ["--policy.n_action_steps=4"],
+    mode: VARIANTS[f"tdp_{mode}"].eval_args for mode in ("warm_start", "stream_only", "open_loop_stream", "n4")
 }
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 DEFAULT = [
