@@ -142,7 +142,8 @@ class TDPConfig(PreTrainedConfig):
     tau_embed_scale: float = 100.0
     # Inference mode. "tdp": DDIM at each boundary + streaming with the current observation every tick.
     # Ablations: "stream_only" (DDIM only at the first tick of an episode; τ still resets every chunk),
-    # "open_loop_stream" (the field sees the chunk-start observation, as in Streaming Flow Policy),
+    # "open_loop_stream" (the field sees the chunk-start observation, as in Streaming Flow Policy; inside a chunk
+    # only the last n_obs_steps − 1 ticks before a boundary are encoded, for that boundary's history),
     # "diffusion_only" (DDIM every tick, no streaming).
     inference_mode: str = "tdp"
     # Chunk-boundary initialisation. "noise": num_inference_steps of the sampler from N(0, I), as in the paper.

@@ -499,9 +499,10 @@ class TDPPolicy(PreTrainedPolicy):
                 "call reset() first."
             )
         model = self.inference_model
-        cond = self._push_features(model, batch)  # (B, D), shared by the boundary init and streaming
         mode = self.config.inference_mode
         boundary = self._tick % self.config.n_action_steps == 0
+        # (B, D), shared by the boundary init and streaming; None on the open-loop ticks that need no encoding
+        cond = self._push_features(model, batch) if self._encodes_this_tick(boundary) else None
         if mode == "diffusion_only" or self._action is None or (boundary and mode != "stream_only"):
             previous = self._action if mode == "tdp" else None
             self._action = model.generate(cond, noise=noise, previous=previous)  # (B, A)
@@ -524,8 +525,8 @@ class TDPPolicy(PreTrainedPolicy):
         """``n_action_steps`` normalised actions (B, H_e, A) from the current observation: the boundary sample
         (or ``init`` (B, A), normalised, e.g. the one ``select_action`` just drew), then the field integrated one
         tick at a time with that same observation (for chunk consumers such as LeRobot's async inference). Uses the
-        history ``select_action`` filled, else the batch itself (one step, repeated ``n_obs_steps`` times, as
-        LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
+        history ``select_action`` filled (under ``open_loop_stream``, the ticks it encoded), else the batch itself
+        (one step, repeated ``n_obs_steps`` times, as LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
         model = self.inference_model
         if self._features:
             cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
@@ -542,6 +543,15 @@ class TDPPolicy(PreTrainedPolicy):
         return torch.stack(chunk, dim=1)  # (B, H_e, A)
 
     # ---- helpers -------------------------------------------------------------------------------------
+    def _encodes_this_tick(self, boundary: bool) -> bool:
+        """Whether this tick's observation must be encoded. Open-loop streaming conditions the field on the
+        chunk-start observation, so inside a chunk it encodes only the last n_obs_steps − 1 ticks before the next
+        boundary, whose features enter that boundary's history; every other mode encodes every tick."""
+        if self.config.inference_mode != "open_loop_stream" or boundary or self._action is None:
+            return True
+        ticks_to_boundary = self.config.n_action_steps - self._tick % self.config.n_action_steps
+        return ticks_to_boundary < self.config.n_obs_steps
+
     def _push_features(self, model: TDPModel, batch: dict[str, Tensor]) -> Tensor:
         """Encode this tick's observation, append it to the feature history (filled with copies of the
         first observation at an episode start, as LeRobot's queues do) and return the conditioning."""

@@ -52,6 +52,29 @@ def test_ddim_exactly_at_chunk_boundaries_and_streaming_every_other_tick(mode, e
     assert calls.log == expected
 
 
+@pytest.mark.parametrize("n_obs_steps, encoded_ticks", [(1, [0, 4, 8]), (2, [0, 3, 4, 7, 8])])
+def test_open_loop_streaming_encodes_only_the_ticks_a_boundary_will_see_and_acts_the_same(n_obs_steps, encoded_ticks):
+    """Inside a chunk the open-loop field reads the chunk-start features, so only the boundary ticks and the
+    n_obs_steps − 1 ticks before each are encoded; the actions equal those of encoding every tick."""
+    actions = {}
+    for skipping in (True, False):
+        policy = _policy(IMAGE_FEATURES, n_obs_steps=n_obs_steps, n_action_steps=4, inference_mode="open_loop_stream")
+        if not skipping:
+            policy._encodes_this_tick = lambda boundary: True
+        encoder, ticks = policy.inference_model.encoder, []
+        original = encoder.encode_steps
+
+        def counted(steps, _original=original, _policy=policy, _ticks=ticks):
+            _ticks.append(_policy._tick)
+            return _original(steps)
+
+        encoder.encode_steps = counted
+        torch.manual_seed(1)
+        actions[skipping] = torch.stack([policy.select_action(_obs(policy, seed=t)) for t in range(10)])
+        assert ticks == (encoded_ticks if skipping else list(range(10)))
+    torch.testing.assert_close(actions[True], actions[False], rtol=0, atol=0)
+
+
 def test_tau_restarts_every_chunk_and_advances_one_tick_per_call():
     policy = _policy(n_action_steps=4, inference_mode="stream_only")
     taus = []
