@@ -229,6 +229,8 @@ IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
 IMAGE_WINNER_MODES = {
     mode: VARIANTS[f"tdp_{mode}"].eval_args for mode in ("warm_start", "stream_only", "open_loop_stream", "n4")
 }
+# the best of them, the chunk-start observation held, with a boundary every 4 ticks: the kick is seen sooner
+IMAGE_WINNER_MODES["open_loop_stream_n4"] = [*IMAGE_WINNER_MODES["open_loop_stream"], *IMAGE_WINNER_MODES["n4"]]
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 DEFAULT = [
     "tdp",
@@ -359,6 +361,7 @@ COMPARISONS = [
         for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]])
         for c in ("clean", "disturbed")
     ],
+    *[(f"{IMAGE_WINNER}_open_loop_stream_n4", f"{IMAGE_WINNER}_open_loop_stream", c) for c in ("clean", "disturbed")],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),

@@ -251,10 +251,12 @@ def test_pusht_image_replicas_differ_from_their_first_training_in_the_seed_alone
     assert spec.replica_comparisons == [("tdp_n_obs1_chunk_loss_10", "diffusion_n_obs1")]
     # TDP's inference modes on the winner's second training: its checkpoint, its flags plus the mode's alone
     winner = spec.variants["tdp_n_obs1_chunk_loss_10_seed1001"]
-    for mode in ("warm_start", "stream_only", "open_loop_stream", "n4"):
+    for mode in ("warm_start", "stream_only", "open_loop_stream", "n4", "open_loop_stream_n4"):
         variant = spec.variants[f"tdp_n_obs1_chunk_loss_10_seed1001_{mode}"]
         assert variant.run == winner.run and variant.eval_args[: len(winner.eval_args)] == winner.eval_args, mode
         assert len(variant.eval_args) > len(winner.eval_args), mode
+    both = spec.variants["tdp_n_obs1_chunk_loss_10_seed1001_open_loop_stream_n4"].eval_args
+    assert both == ["--policy.inference_mode=open_loop_stream", "--policy.n_action_steps=4"]
 
 
 def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):
