@@ -148,6 +148,14 @@ RUNS = {
     },
 }
 RUNS |= {seeded: replace(RUNS[name], seed=REPLICA_SEED) for name, seeded in SEED_REPLICAS.items()}
+# The winner's contraction gain (validation, its second training's seed): at k = 5 an error shrinks to 2/3 a tick,
+# so four ticks into a chunk the action sits on the field's ξ given the current frame, whose lead over the agent
+# (10 px) is under half the demonstrations' (22 px): one frame shows no velocity. At k = 1 (0.93 a tick) the action
+# keeps more of the boundary draw's lead and follows ξ'.
+GAIN_RUN = "tdp_n_obs1_chunk_loss_10_k1_seed1001"
+RUNS[GAIN_RUN] = replace(
+    RUNS[SEED_REPLICAS[REPLICATED[0]]], train_args=[*RUNS[REPLICATED[0]].train_args, "--policy.k=1.0"]
+)
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -232,6 +240,7 @@ IMAGE_WINNER_MODES = {
 # the best of them, the chunk-start observation held, with a boundary every 4 ticks: the kick is seen sooner
 IMAGE_WINNER_MODES["open_loop_stream_n4"] = [*IMAGE_WINNER_MODES["open_loop_stream"], *IMAGE_WINNER_MODES["n4"]]
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
+VARIANTS[GAIN_RUN] = Variant(GAIN_RUN)
 DEFAULT = [
     "tdp",
     "tdp_ddim10",
@@ -362,6 +371,7 @@ COMPARISONS = [
         for c in ("clean", "disturbed")
     ],
     *[(f"{IMAGE_WINNER}_open_loop_stream_n4", f"{IMAGE_WINNER}_open_loop_stream", c) for c in ("clean", "disturbed")],
+    *[(GAIN_RUN, b, c) for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]]) for c in ("clean", "disturbed")],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),

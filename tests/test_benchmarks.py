@@ -257,6 +257,10 @@ def test_pusht_image_replicas_differ_from_their_first_training_in_the_seed_alone
         assert len(variant.eval_args) > len(winner.eval_args), mode
     both = spec.variants["tdp_n_obs1_chunk_loss_10_seed1001_open_loop_stream_n4"].eval_args
     assert both == ["--policy.inference_mode=open_loop_stream", "--policy.n_action_steps=4"]
+    # the contraction gain's run: the winner's second training but for k alone
+    base = train_args(spec, spec.runs[winner.run], tier, tmp_path, tmp_path)
+    gain = train_args(spec, spec.runs["tdp_n_obs1_chunk_loss_10_k1_seed1001"], tier, tmp_path, tmp_path)
+    assert [a for a in gain if a not in base] == ["--policy.k=1.0"] and len(gain) == len(base) + 1
 
 
 def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):
