@@ -52,6 +52,10 @@ def make_policies(obs: str, widths: tuple[int, ...], compile_tdp: bool) -> dict[
         "tdp (DDIM-2)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-2, no_grad)": TDPPolicy(TDPConfig(**common, num_inference_steps=2)),
         "tdp (DDIM-10)": TDPPolicy(TDPConfig(**common, num_inference_steps=10)),
+        # the field reads the chunk-start observation, so the ticks inside a chunk skip the encoder
+        "tdp (DDIM-2, open_loop_stream)": TDPPolicy(
+            TDPConfig(**common, num_inference_steps=2, inference_mode="open_loop_stream")
+        ),
     }
     if obs == "image":
         policies["tdp (DDIM-2, contiguous)"] = TDPPolicy(
