@@ -151,7 +151,8 @@ RUNS |= {seeded: replace(RUNS[name], seed=REPLICA_SEED) for name, seeded in SEED
 # The winner's contraction gain (validation, its second training's seed): at k = 5 an error shrinks to 2/3 a tick,
 # so four ticks into a chunk the action sits on the field's ξ given the current frame, whose lead over the agent
 # (10 px) is under half the demonstrations' (22 px): one frame shows no velocity. At k = 1 (0.93 a tick) the action
-# keeps more of the boundary draw's lead and follows ξ'.
+# keeps more of the boundary draw's lead and follows ξ'. (At 2,500 steps it does not: the lead falls as at k = 5,
+# and the action moves 4 px a tick at both gains; README, image Push-T.)
 GAIN_RUN = "tdp_n_obs1_chunk_loss_10_k1_seed1001"
 RUNS[GAIN_RUN] = replace(
     RUNS[SEED_REPLICAS[REPLICATED[0]]], train_args=[*RUNS[REPLICATED[0]].train_args, "--policy.k=1.0"]
