@@ -153,10 +153,9 @@ RUNS |= {seeded: replace(RUNS[name], seed=REPLICA_SEED) for name, seeded in SEED
 # (10 px) is under half the demonstrations' (22 px): one frame shows no velocity. At k = 1 (0.93 a tick) the action
 # keeps more of the boundary draw's lead and follows ξ'. (At 2,500 steps it does not: the lead falls as at k = 5,
 # and the action moves 4 px a tick at both gains; README, image Push-T.)
+IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
 GAIN_RUN = "tdp_n_obs1_chunk_loss_10_k1_seed1001"
-RUNS[GAIN_RUN] = replace(
-    RUNS[SEED_REPLICAS[REPLICATED[0]]], train_args=[*RUNS[REPLICATED[0]].train_args, "--policy.k=1.0"]
-)
+RUNS[GAIN_RUN] = replace(RUNS[IMAGE_WINNER], train_args=[*RUNS[IMAGE_WINNER].train_args, "--policy.k=1.0"])
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -234,7 +233,6 @@ VARIANTS |= {seeded: replace(VARIANTS[name], run=seeded) for name, seeded in SEE
 # paper's recipe, which hardly moved the block; weight 10 pushes, so the modes may now differ, under the kicks above
 # all: the warm start and the field alone led the 6k state tier disturbed, and the field fed the chunk-start
 # observation shows what the fresh one adds. The flags are the state tier's variants of the same names.
-IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
 IMAGE_WINNER_MODES = {
     mode: VARIANTS[f"tdp_{mode}"].eval_args for mode in ("warm_start", "stream_only", "open_loop_stream", "n4")
 }
