@@ -156,6 +156,15 @@ RUNS |= {seeded: replace(RUNS[name], seed=REPLICA_SEED) for name, seeded in SEED
 IMAGE_WINNER = SEED_REPLICAS[REPLICATED[0]]
 GAIN_RUN = "tdp_n_obs1_chunk_loss_10_k1_seed1001"
 RUNS[GAIN_RUN] = replace(RUNS[IMAGE_WINNER], train_args=[*RUNS[IMAGE_WINNER].train_args, "--policy.k=1.0"])
+# The winner given the agent's motion (validation, its second training's seed): observation.state at two steps,
+# the camera at the latest only (n_image_obs_steps), so the ResNet's cost stays one frame's. With one frame the
+# field's velocity is the average of the demonstrations' moves from that place: it moves the action 4 px a tick,
+# the demonstrations 10.9, and the agent catches up with it (README, image Push-T).
+STATE_HISTORY_RUN = "tdp_n_obs2_image1_chunk_loss_10_seed1001"
+RUNS[STATE_HISTORY_RUN] = replace(
+    RUNS[IMAGE_WINNER],
+    train_args=[*RUNS[IMAGE_WINNER].train_args, "--policy.n_obs_steps=2", "--policy.n_image_obs_steps=1"],
+)
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -240,6 +249,7 @@ IMAGE_WINNER_MODES = {
 IMAGE_WINNER_MODES["open_loop_stream_n4"] = [*IMAGE_WINNER_MODES["open_loop_stream"], *IMAGE_WINNER_MODES["n4"]]
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 VARIANTS[GAIN_RUN] = Variant(GAIN_RUN)
+VARIANTS[STATE_HISTORY_RUN] = Variant(STATE_HISTORY_RUN)
 DEFAULT = [
     "tdp",
     "tdp_ddim10",
@@ -370,7 +380,12 @@ COMPARISONS = [
         for c in ("clean", "disturbed")
     ],
     *[(f"{IMAGE_WINNER}_open_loop_stream_n4", f"{IMAGE_WINNER}_open_loop_stream", c) for c in ("clean", "disturbed")],
-    *[(GAIN_RUN, b, c) for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]]) for c in ("clean", "disturbed")],
+    *[
+        (run, b, c)
+        for run in (GAIN_RUN, STATE_HISTORY_RUN)
+        for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]])
+        for c in ("clean", "disturbed")
+    ],
     ("tdp_nearest8", "tdp", "clean"),
     ("tdp_nearest8", "tdp", "disturbed"),
     ("tdp_sample", "tdp", "clean"),

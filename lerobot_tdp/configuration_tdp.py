@@ -49,6 +49,11 @@ class TDPConfig(PreTrainedConfig):
     # two. Measured per task (README): one step is better on state Push-T (+12 / +14 success points clean /
     # disturbed, validation seeds) and on the tactile task (against copycat), two on Fetch (-12 for one step).
     n_obs_steps: int = 2
+    # How many of those steps, the latest ones, the image encoders (cameras and tactile images) see; the earlier
+    # steps give their vectors only (`observation.state`, tactile vectors). None: all `n_obs_steps`. With
+    # `n_obs_steps=2` and 1 here the field sees where the agent moved from, at one frame's encoder cost (the
+    # ResNet dominates training and per-tick time). LeRobot's loader still reads every step's frames.
+    n_image_obs_steps: int | None = None
     # Prediction horizon H_p: a demonstration chunk of H_p actions spans trajectory time τ ∈ [0, 1], so one
     # control tick advances τ by Δτ = 1 / (H_p - 1). Unlike Diffusion Policy's `horizon`, nothing predicts H_p
     # actions here (TDP generates one action and streams it): H_p only sets Δτ, i.e. how far the tube has
@@ -264,6 +269,13 @@ class TDPConfig(PreTrainedConfig):
     def __post_init__(self):
         super().__post_init__()
         _check_int(self, "n_obs_steps", minimum=1)
+        if self.n_image_obs_steps is not None:
+            _check_int(self, "n_image_obs_steps", minimum=1)
+            if self.n_image_obs_steps > self.n_obs_steps:
+                raise TDPConfigError(
+                    f"`n_image_obs_steps` must be in [1, n_obs_steps={self.n_obs_steps}] (or None for all of them), "
+                    f"got {self.n_image_obs_steps}."
+                )
         _check_int(self, "horizon", minimum=2)
         _check_int(self, "n_action_steps", minimum=1)
         if self.n_action_steps > self.horizon:
@@ -397,6 +409,11 @@ class TDPConfig(PreTrainedConfig):
         if self.tactile_keys is not None:
             return {k: self.input_features[k] for k in self.tactile_keys if k in self.input_features}
         return {k: ft for k, ft in self.input_features.items() if k.startswith(TACTILE_KEY_PREFIX)}
+
+    @property
+    def image_obs_steps(self) -> int:
+        """The number of latest observation steps whose images are encoded (``n_image_obs_steps`` resolved)."""
+        return self.n_obs_steps if self.n_image_obs_steps is None else self.n_image_obs_steps
 
     @property
     def camera_features(self) -> dict:

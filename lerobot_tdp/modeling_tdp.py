@@ -529,7 +529,7 @@ class TDPPolicy(PreTrainedPolicy):
         (one step, repeated ``n_obs_steps`` times, as LeRobot's queues start an episode; or (B, n_obs_steps, ...))."""
         model = self.inference_model
         if self._features:
-            cond = torch.cat(list(self._features), dim=-1)  # (B, D) history filled by select_action
+            cond = model.encoder.condition(torch.stack(list(self._features), dim=1))  # (B, D) select_action's
         else:
             cond = model.encode(self._history_from_batch(batch))  # (B, D)
         expected = (cond.shape[0], model.action_dim)
@@ -560,7 +560,7 @@ class TDPPolicy(PreTrainedPolicy):
         while len(self._features) < self.config.n_obs_steps - 1:
             self._features.append(features)
         self._features.append(features)
-        return torch.cat(list(self._features), dim=-1)  # (B, S·per_step)
+        return model.encoder.condition(torch.stack(list(self._features), dim=1))  # (B, D)
 
     def _history_from_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         history = {}

@@ -261,6 +261,10 @@ def test_pusht_image_replicas_differ_from_their_first_training_in_the_seed_alone
     base = train_args(spec, spec.runs[winner.run], tier, tmp_path, tmp_path)
     gain = train_args(spec, spec.runs["tdp_n_obs1_chunk_loss_10_k1_seed1001"], tier, tmp_path, tmp_path)
     assert [a for a in gain if a not in base] == ["--policy.k=1.0"] and len(gain) == len(base) + 1
+    # the state-history run: the winner's second training with two state steps and the latest frame (later flags win)
+    history = train_args(spec, spec.runs["tdp_n_obs2_image1_chunk_loss_10_seed1001"], tier, tmp_path, tmp_path)
+    assert history[: len(base)] == base and "--policy.n_obs_steps=1" in base
+    assert history[len(base) :] == ["--policy.n_obs_steps=2", "--policy.n_image_obs_steps=1"]
 
 
 def test_pusht_gpu_tiers_train_at_the_paper_widths_on_cuda(tmp_path):

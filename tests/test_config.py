@@ -59,6 +59,8 @@ def test_defaults_follow_the_paper():
         ),
         ({"ema_max_decay": 1.0}, "ema_max_decay"),
         ({"crop_shape": (84,)}, "crop_shape"),
+        ({"n_image_obs_steps": 0}, "`n_image_obs_steps` must be an integer >= 1"),
+        ({"n_image_obs_steps": 3}, r"`n_image_obs_steps` must be in \[1, n_obs_steps=2\]"),
     ],
 )
 def test_invalid_values_name_the_field(overrides, message):

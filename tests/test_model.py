@@ -227,3 +227,32 @@ def test_the_chunk_loss_trains_on_a_real_dataset_window(tiny_state_dataset):
         loss.backward()
         opt.step()
     assert info["loss_chunk_prediction"] < 0.5 * first, (first, info)
+
+
+def test_an_image_blind_step_conditions_on_its_state_and_not_on_its_frame():
+    """n_image_obs_steps=1 of 2: the earlier step's frame is not encoded (changing it changes nothing), its state
+    still conditions the networks, and the conditioning is the two states plus one frame's features."""
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(IMAGE_FEATURES, n_image_obs_steps=1))
+    policy.eval()
+    encoder = policy.model.encoder
+    frame_dim = encoder.image_encoder("observation.image").feature_dim
+    assert encoder.cond_dim == 2 * 2 + frame_dim  # (state per step) × 2 steps + the latest frame
+    batch = random_batch(policy.config, seed=1)
+    other_frame, other_state = dict(batch), dict(batch)
+    other_frame["observation.image"] = batch["observation.image"].clone()
+    other_frame["observation.image"][:, 0] = torch.rand_like(batch["observation.image"][:, 0])
+    other_state["observation.state"] = batch["observation.state"].clone()
+    other_state["observation.state"][:, 0] += 0.5
+    latest_frame = dict(batch, **{"observation.image": batch["observation.image"].clone()})
+    latest_frame["observation.image"][:, 1] = torch.rand_like(batch["observation.image"][:, 1])
+    with torch.no_grad():
+        cond = encoder(batch)
+        assert cond.shape == (4, encoder.cond_dim)
+        torch.testing.assert_close(encoder(other_frame), cond)
+        assert not torch.allclose(encoder(other_state), cond)
+        assert not torch.allclose(encoder(latest_frame), cond)
+    loss, _ = policy(batch)
+    loss.backward()
+    _, missed = _grads_reached(policy.model)
+    assert missed == []

@@ -5,7 +5,7 @@ import torch
 
 from lerobot_tdp import TDPPolicy
 
-from .conftest import IMAGE_FEATURES, STATE_FEATURES, random_batch, small_config
+from .conftest import IMAGE_FEATURES, STATE_FEATURES, TACTILE_FEATURES, random_batch, small_config
 
 
 def _policy(features=STATE_FEATURES, **overrides):
@@ -150,11 +150,20 @@ def test_reset_starts_a_new_episode():
         policy.select_action(_obs(policy, batch_size=2))
 
 
-@pytest.mark.parametrize("features", [STATE_FEATURES, IMAGE_FEATURES], ids=["state", "image"])
-def test_per_tick_features_equal_encoding_the_whole_history(features):
+@pytest.mark.parametrize(
+    "features, overrides",
+    [
+        (STATE_FEATURES, {}),
+        (IMAGE_FEATURES, {}),
+        (IMAGE_FEATURES, {"n_image_obs_steps": 1}),
+        (TACTILE_FEATURES, {"n_image_obs_steps": 1}),  # tactile vectors come after the images in a step's features
+    ],
+    ids=["state", "image", "image_of_the_latest_step", "tactile_images_of_the_latest_step"],
+)
+def test_per_tick_features_equal_encoding_the_whole_history(features, overrides):
     """select_action encodes each observation once and keeps earlier features; the conditioning must equal
     encoding the stacked observation history (first observation repeated at the episode start)."""
-    policy = _policy(features)
+    policy = _policy(features, **overrides)
     model = policy.inference_model
     observations = [_obs(policy, seed=t) for t in range(3)]
     for t, obs in enumerate(observations):
@@ -163,7 +172,8 @@ def test_per_tick_features_equal_encoding_the_whole_history(features):
         history = {k: torch.stack([previous[k], obs[k]], dim=1) for k in obs}
         with torch.no_grad():
             expected = model.encode(history)
-        torch.testing.assert_close(torch.cat(list(policy._features), dim=-1), expected, atol=1e-5, rtol=1e-5)
+        cond = model.encoder.condition(torch.stack(list(policy._features), dim=1))
+        torch.testing.assert_close(cond, expected, atol=1e-5, rtol=1e-5)
 
 
 def test_save_then_load_gives_identical_actions(tmp_path):

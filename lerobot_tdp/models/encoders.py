@@ -231,10 +231,14 @@ class ObservationEncoder(nn.Module):
                 for k in self.tactile_vector_keys
             }
         )
-        per_step = sum(config.input_features[k].shape[0] for k in self.vector_keys)
-        per_step += sum(enc.feature_dim for enc in self.image_encoders.values())
-        per_step += sum(enc.feature_dim for enc in self.tactile_encoders.values())
-        self.cond_dim = per_step * config.n_obs_steps
+        vector_dim = sum(config.input_features[k].shape[0] for k in self.vector_keys)
+        image_dim = sum(enc.feature_dim for enc in self.image_encoders.values())
+        tactile_vector_dim = sum(enc.feature_dim for enc in self.tactile_encoders.values())
+        per_step = vector_dim + image_dim + tactile_vector_dim
+        # The earliest `image_blind_steps` steps give their vector columns only (config.n_image_obs_steps).
+        self.image_blind_steps = config.n_obs_steps - config.image_obs_steps if image_dim else 0
+        self.image_columns = (vector_dim, vector_dim + image_dim)  # per-step features: vectors, images, tactile
+        self.cond_dim = per_step * config.n_obs_steps - image_dim * self.image_blind_steps
 
     @property
     def pca_keys(self) -> list[str]:
@@ -252,13 +256,31 @@ class ObservationEncoder(nn.Module):
         return self.vector_keys + self.image_keys + self.tactile_image_keys + self.tactile_vector_keys
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
-        return self.encode_steps(batch).flatten(start_dim=1)  # (B, S·per_step)
+        """{key: (B, n_obs_steps, ...)} → conditioning (B, cond_dim). The image-blind steps' images are not
+        encoded."""
+        blind = self.image_blind_steps
+        if blind == 0:
+            return self.encode_steps(batch).flatten(start_dim=1)  # (B, S·per_step)
+        earlier = self.encode_steps({k: batch[k][:, :blind] for k in self.input_keys}, images=False)  # (B, S_b, V)
+        latest = self.encode_steps({k: batch[k][:, blind:] for k in self.input_keys})  # (B, S - S_b, per_step)
+        return torch.cat([earlier.flatten(start_dim=1), latest.flatten(start_dim=1)], dim=1)  # (B, cond_dim)
 
-    def encode_steps(self, batch: dict[str, Tensor]) -> Tensor:
-        """{key: (B, S, ...)} → per-step features (B, S, per_step). Steps are encoded independently, so a
-        rollout can encode each new observation once and keep the features of the earlier ones."""
+    def condition(self, steps: Tensor) -> Tensor:
+        """Per-step features (B, n_obs_steps, per_step) of ``encode_steps`` → the conditioning (B, cond_dim) that
+        ``forward`` gives for the same observations: the image-blind steps keep their vector columns only."""
+        blind = self.image_blind_steps
+        if blind == 0:
+            return steps.flatten(start_dim=1)  # (B, S·per_step)
+        start, end = self.image_columns
+        earlier = torch.cat([steps[:, :blind, :start], steps[:, :blind, end:]], dim=-1)  # (B, S_b, V)
+        return torch.cat([earlier.flatten(start_dim=1), steps[:, blind:].flatten(start_dim=1)], dim=1)
+
+    def encode_steps(self, batch: dict[str, Tensor], images: bool = True) -> Tensor:
+        """{key: (B, S, ...)} → per-step features (B, S, per_step), or without ``images`` their vector columns
+        (B, S, V). Steps are encoded independently, so a rollout can encode each new observation once and keep
+        the features of the earlier ones."""
         feats = [batch[k] for k in self.vector_keys]  # each (B, S, D)
-        for k in self.image_keys + self.tactile_image_keys:
+        for k in self.image_keys + self.tactile_image_keys if images else []:
             images = batch[k]  # (B, S, C, H, W)
             encoded = self.image_encoders[_module_key(k)](images.flatten(0, 1))  # (B·S, F)
             feats.append(encoded.unflatten(0, images.shape[:2]))  # (B, S, F)
