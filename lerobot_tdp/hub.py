@@ -10,6 +10,7 @@ from huggingface_hub import ModelCard, ModelCardData
 CARD_TAGS = ("lerobot", "tdp", "robotics", "diffusion-policy", "tube-diffusion-policy")
 TDP_CARD_FIELDS = (
     "n_obs_steps",
+    "n_image_obs_steps",
     "horizon",
     "n_action_steps",
     "num_inference_steps",

@@ -14,7 +14,7 @@ import lerobot_tdp
 from lerobot_tdp import TDPPolicy
 from lerobot_tdp.hub import TDP_CARD_FIELDS, build_model_card
 
-from .conftest import STATE_FEATURES, small_config
+from .conftest import IMAGE_FEATURES, STATE_FEATURES, small_config
 
 
 class FakeHfApi:
@@ -97,6 +97,14 @@ def test_card_names_an_action_deadband_when_set():
     card = str(build_model_card(config, "local/pusht"))
     assert "| Action deadband (executed as 0 below) | dims [1]: 0.02 |" in card
     assert "Tactile channels in signed log" not in card
+
+
+def test_card_names_the_image_steps_when_fewer_than_the_history():
+    assert "Observation steps whose images" not in str(build_model_card(small_config(IMAGE_FEATURES), "local/pusht"))
+    config = small_config(IMAGE_FEATURES, n_image_obs_steps=1)
+    card = str(build_model_card(config, "local/pusht"))
+    rows = "| Observation history / horizon / executed per chunk | 2 / 16 / 8 |\n| Observation steps whose images"
+    assert rows in card
 
 
 def test_card_says_when_the_stream_loss_is_kept_off_the_encoders():
