@@ -4,10 +4,11 @@ own unseen episodes.
     python examples/probe_pusht_field.py --checkpoint CKPT [--checkpoint CKPT ...] [--seeds 50000 50020]
         [--obs_type image]
 
-Each demonstration step a[s−1] → a[s], with the observation at s (what the stream loss trains on), is put to the
-checkpoint's EMA field at every chunk tick j = 1 … H_e, τ = (j−1)Δτ, with the action on the nominal trajectory,
-a = ξ(τ) = a[s−1]. There the target is the feed-forward alone, v* = ξ' = (a[s] − a[s−1]) / Δτ, and the field's
-v̂ = v_θ(ξ, τ | o_s) is compared with it (all in normalised action units):
+Each demonstration step a[s−1] → a[s], with the observation history ending at s (``n_obs_steps`` frames, the
+episode's first repeated before it; what the stream loss trains on), is put to the checkpoint's EMA field at every
+chunk tick j = 1 … H_e, τ = (j−1)Δτ, with the action on the nominal trajectory, a = ξ(τ) = a[s−1]. There the target
+is the feed-forward alone, v* = ξ' = (a[s] − a[s−1]) / Δτ, and the field's v̂ = v_θ(ξ, τ | o_s) is compared with it
+(all in normalised action units):
 
 - ``feedforward_r2``: 1 − Σ‖v̂ − ξ'‖² / Σ‖ξ' − mean ξ'‖² (1: the field predicts the demonstration's next move; 0: no
   better than the mean move);
@@ -16,8 +17,9 @@ v̂ = v_θ(ξ, τ | o_s) is compared with it (all in normalised action units):
 - ``move_px`` / ``demo_move_px``: the field's and the demonstration's move per tick, Δτ·‖v‖, in pixels;
 - ``contraction_k``: −(v̂(ξ + δu) − v̂(ξ))·u / δ for random unit u and δ = σ(τ): the pull back onto ξ the field
   has learned (the target's k is the config's);
-- the same R² for a ridge regression from (observation.state, a[s−1]) to ξ' fitted on the first 70 % of the
-  episodes and scored on the others (``state_ridge_r2``): what proprioception and the last action alone predict.
+- the same R² for a ridge regression from (observation.state over the history, a[s−1]) to ξ' fitted on the first
+  70 % of the episodes and scored on the others (``state_ridge_r2``): what proprioception and the last action alone
+  predict.
 
 The checkpoint's processors normalise the frames and actions, as lerobot-eval's would.
 """
@@ -72,6 +74,14 @@ def normalised(driver: PolicyDriver, steps: dict[str, np.ndarray], batch_size: i
     return {key: torch.cat(value) for key, value in parts.items()}
 
 
+def history_indices(first: np.ndarray, n_obs_steps: int) -> torch.Tensor:
+    """(N, n_obs_steps) frame indices of each step's observation history, oldest first, the episode's first frame
+    repeated before it (as LeRobot's loader pads a window that starts before the episode)."""
+    start = np.maximum.accumulate(np.where(first, np.arange(len(first)), 0))  # (N,) each frame's episode start
+    offsets = np.arange(1 - n_obs_steps, 1)  # (S,)
+    return torch.from_numpy(np.maximum(np.arange(len(first))[:, None] + offsets, start[:, None]))
+
+
 def ridge_r2(x: np.ndarray, y: np.ndarray, train: np.ndarray, alpha: float = 1e-3) -> float:
     x = np.concatenate([x, np.ones((len(x), 1))], axis=1)
     weights = np.linalg.solve(x[train].T @ x[train] + alpha * np.eye(x.shape[1]), x[train].T @ y[train])
@@ -84,13 +94,12 @@ def probe(checkpoint: Path, steps: dict[str, np.ndarray]) -> dict:
     if driver.policy.config.type != "tdp":
         raise ValueError(f"{checkpoint} is a {driver.policy.config.type!r} policy; only tdp has a streaming field")
     config, model = driver.policy.config, driver.policy.inference_model.eval()
-    if config.n_obs_steps != 1:
-        raise ValueError(f"{checkpoint} reads {config.n_obs_steps} observation steps; the probe gives one")
     data = normalised(driver, steps)
+    history = history_indices(steps["first"], config.n_obs_steps)  # (N, S)
     with torch.inference_mode():
         cond = torch.cat(
             [
-                model.encode({key: data[key][start : start + 256, None] for key in driver.input_keys})
+                model.encode({key: data[key][history[start : start + 256]] for key in driver.input_keys})
                 for start in range(0, len(data["action"]), 256)
             ]
         )  # (N, D)
@@ -106,7 +115,8 @@ def probe(checkpoint: Path, steps: dict[str, np.ndarray]) -> dict:
     scores = field_scores(velocity, xi, xi_next, px_per_unit, config)
     episode = steps["episode"][now]
     train = episode < np.quantile(np.unique(episode), TRAIN_SHARE)
-    proprio = np.concatenate([data[STATE_KEY][now].numpy().reshape(len(now), -1), xi.numpy()], axis=1)
+    states = data[STATE_KEY][history[now]].numpy().reshape(len(now), -1)  # (S, n_obs_steps · state_dim)
+    proprio = np.concatenate([states, xi.numpy()], axis=1)
     xi_dot = (xi_next - xi) / config.stream_dtau  # (S, A)
     return {"steps": len(now), **scores, "state_ridge_r2": ridge_r2(proprio, xi_dot.numpy(), train)}
 

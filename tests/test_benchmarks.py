@@ -1389,6 +1389,20 @@ def test_the_field_probe_scores_the_tube_target_as_a_full_fit_and_a_still_field_
     assert still["feedforward_r2"] < 0.05 and len(still["per_tick"]) == 8
 
 
+def test_the_field_probe_gives_each_step_its_history_padded_with_its_episode_first_frame():
+    import numpy as np
+
+    probe = _load_example("probe_pusht_field")
+    first = np.array([True, False, False, True, False])  # episodes of 3 and 2 frames
+    assert probe.history_indices(first, 1).tolist() == [[0], [1], [2], [3], [4]]
+    assert probe.history_indices(first, 2).tolist() == [[0, 0], [0, 1], [1, 2], [3, 3], [3, 4]]
+    assert probe.history_indices(first, 3)[2].tolist() == [0, 1, 2] and probe.history_indices(first, 3)[4].tolist() == [
+        3,
+        3,
+        4,
+    ]
+
+
 def test_the_runner_finds_console_scripts_beside_its_interpreter_else_on_path(tmp_path, monkeypatch):
     from lerobot_tdp import benchmark_runner
 
