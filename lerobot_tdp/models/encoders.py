@@ -261,9 +261,9 @@ class ObservationEncoder(nn.Module):
         blind = self.image_blind_steps
         if blind == 0:
             return self.encode_steps(batch).flatten(start_dim=1)  # (B, S·per_step)
-        earlier = self.encode_steps({k: batch[k][:, :blind] for k in self.input_keys}, images=False)  # (B, S_b, V)
+        earlier = self.encode_steps({k: batch[k][:, :blind] for k in self.input_keys}, with_images=False)
         latest = self.encode_steps({k: batch[k][:, blind:] for k in self.input_keys})  # (B, S - S_b, per_step)
-        return torch.cat([earlier.flatten(start_dim=1), latest.flatten(start_dim=1)], dim=1)  # (B, cond_dim)
+        return _join_steps(earlier, latest)  # (B, cond_dim)
 
     def condition(self, steps: Tensor) -> Tensor:
         """Per-step features (B, n_obs_steps, per_step) of ``encode_steps`` → the conditioning (B, cond_dim) that
@@ -273,17 +273,23 @@ class ObservationEncoder(nn.Module):
             return steps.flatten(start_dim=1)  # (B, S·per_step)
         start, end = self.image_columns
         earlier = torch.cat([steps[:, :blind, :start], steps[:, :blind, end:]], dim=-1)  # (B, S_b, V)
-        return torch.cat([earlier.flatten(start_dim=1), steps[:, blind:].flatten(start_dim=1)], dim=1)
+        return _join_steps(earlier, steps[:, blind:])  # (B, cond_dim)
 
-    def encode_steps(self, batch: dict[str, Tensor], images: bool = True) -> Tensor:
-        """{key: (B, S, ...)} → per-step features (B, S, per_step), or without ``images`` their vector columns
+    def encode_steps(self, batch: dict[str, Tensor], with_images: bool = True) -> Tensor:
+        """{key: (B, S, ...)} → per-step features (B, S, per_step), or without images their vector columns
         (B, S, V). Steps are encoded independently, so a rollout can encode each new observation once and keep
         the features of the earlier ones."""
         feats = [batch[k] for k in self.vector_keys]  # each (B, S, D)
-        for k in self.image_keys + self.tactile_image_keys if images else []:
+        for k in self.image_keys + self.tactile_image_keys if with_images else []:
             images = batch[k]  # (B, S, C, H, W)
             encoded = self.image_encoders[_module_key(k)](images.flatten(0, 1))  # (B·S, F)
             feats.append(encoded.unflatten(0, images.shape[:2]))  # (B, S, F)
         for k in self.tactile_vector_keys:
             feats.append(self.tactile_encoders[_module_key(k)](batch[k]))  # (B, S, F)
         return torch.cat(feats, dim=-1)  # (B, S, per_step)
+
+
+def _join_steps(earlier: Tensor, latest: Tensor) -> Tensor:
+    """The conditioning from the image-blind steps' vector features (B, S_b, V) and the latest steps' full
+    features (B, S − S_b, per_step): (B, S_b·V + (S − S_b)·per_step)."""
+    return torch.cat([earlier.flatten(start_dim=1), latest.flatten(start_dim=1)], dim=1)
