@@ -251,7 +251,8 @@ class TDPConfig(PreTrainedConfig):
     compile_mode: str = "default"
 
     # --- Training ----------------------------------------------------------------------------------------
-    # Keep an exponential moving average of the weights and act with it.
+    # Keep an exponential moving average of the weights and act with it. A training checkpoint keeps both copies:
+    # loaded with use_ema=false (e.g. `lerobot-eval --policy.use_ema=false`) it acts with the trained weights.
     use_ema: bool = True
     # EMA warm-up: decay = min(1 - (1 + step)^-ema_power, ema_max_decay) (Diffusion Policy's schedule).
     ema_power: float = 0.75

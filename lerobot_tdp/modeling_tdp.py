@@ -420,12 +420,22 @@ class TDPPolicy(PreTrainedPolicy):
     def _load_as_safetensor(cls, model: TDPPolicy, model_file: str, map_location: str, strict: bool) -> TDPPolicy:
         """Load strictly: a missing or unexpected key is an error naming the keys (LeRobot's loader would
         only log them, and TDP would then act with untrained EMA weights). A file of acting weights only (a
-        Hub push, see ``push_model_to_hub``) loads into a policy with ``use_ema=False``."""
+        Hub push, see ``push_model_to_hub``) loads into a policy with ``use_ema=False``. So does a training
+        checkpoint, which then acts with its trained weights: its EMA copy is left out, and the log says so."""
         from safetensors.torch import load_file
 
         state = load_file(model_file, device="cpu")
         expected = set(model.state_dict())
         missing, unexpected = sorted(expected - set(state)), sorted(set(state) - expected)
+        if model.ema is None and not missing and unexpected and all(k.startswith("ema.") for k in unexpected):
+            logging.getLogger(__name__).warning(
+                "%s holds an EMA copy of the weights (%d tensors); with use_ema=false the policy acts with the "
+                "trained weights and leaves the EMA copy out.",
+                model_file,
+                len(unexpected),
+            )
+            state = {k: v for k, v in state.items() if k in expected}
+            unexpected = []
         if missing or unexpected:
             hint = ""
             if any(k.startswith("ema.") for k in missing) and not any(k.startswith("ema.") for k in state):

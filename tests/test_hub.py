@@ -11,7 +11,7 @@ from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets import LeRobotDatasetMetadata
 
 import lerobot_tdp
-from lerobot_tdp import TDPPolicy
+from lerobot_tdp import TDPConfig, TDPPolicy
 from lerobot_tdp.hub import TDP_CARD_FIELDS, build_model_card
 
 from .conftest import IMAGE_FEATURES, STATE_FEATURES, small_config
@@ -165,6 +165,32 @@ def test_push_holds_the_acting_ema_weights_only_and_loads_back_acting_the_same(f
     for tick in range(4):
         kwargs = {"noise": noise} if tick == 0 else {}
         torch.testing.assert_close(loaded.select_action(obs, **kwargs), policy.select_action(obs, **kwargs))
+
+
+def test_a_training_checkpoint_loaded_without_ema_acts_with_its_trained_weights(tmp_path, caplog):
+    import torch
+
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(STATE_FEATURES))
+    with torch.no_grad():  # make the trained weights differ from the EMA copy, as after training
+        for p in policy.model.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    policy.save_pretrained(tmp_path)
+    config = TDPConfig.from_pretrained(tmp_path)
+    config.use_ema = False  # what `--policy.use_ema=false` sets
+    with caplog.at_level("WARNING"):
+        trained = TDPPolicy.from_pretrained(tmp_path, config=config)
+    assert trained.ema is None
+    assert "acts with the trained weights and leaves the EMA copy out" in caplog.text
+    for key, value in policy.model.state_dict().items():
+        torch.testing.assert_close(trained.model.state_dict()[key], value)
+    averaged = TDPPolicy.from_pretrained(tmp_path)
+    for key, value in policy.ema.module.state_dict().items():
+        torch.testing.assert_close(averaged.inference_model.state_dict()[key], value)
+    assert any(
+        not torch.equal(trained.model.state_dict()[k], averaged.inference_model.state_dict()[k])
+        for k in trained.model.state_dict()
+    )
 
 
 def test_loading_refuses_missing_or_unexpected_weights(tmp_path):
