@@ -13,6 +13,14 @@ converted to channels-last as well, so the memory format is not what separates t
     python examples/benchmark_latency.py --obs=image --widths 64,128,256 --threads 2 --batch_size 32
     python examples/benchmark_latency.py --widths 64,128,256 --ticks 200 --threads 1
     python examples/benchmark_latency.py --compile           # also TDP with --policy.compile_model=true
+
+With ``--checkpoint`` it times trained checkpoints instead, each given as its directory followed by the
+``--policy.*`` overrides lerobot-eval would get, one after the other in this process, ``--repeats`` rounds, and
+prints each figure's range over the rounds (encoder vs the rest of the tick, one thread):
+
+    python examples/benchmark_latency.py --repeats 2 \
+        --checkpoint "<work>/train/tdp_run/checkpoints/005000/pretrained_model" \
+        --checkpoint "<work>/train/tdp_run/checkpoints/005000/pretrained_model --policy.inference_mode=open_loop_stream"
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shlex
 import time
 from pathlib import Path
 
@@ -29,7 +38,7 @@ from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
 from lerobot_tdp import TDPConfig, TDPPolicy
-from lerobot_tdp.benchmarks import summarise_ms, tick_latencies
+from lerobot_tdp.benchmarks import checkpoint_tick_latency, summarise_ms, tick_latencies
 
 INPUTS = {
     "state": {
@@ -108,6 +117,42 @@ def train_throughput(policy, inputs: dict, batch_size: int, steps: int, warmup: 
     return batch_size * steps / (time.perf_counter() - start)
 
 
+CHECKPOINT_FIGURES = ("mean", "encoder_mean", "p99")  # checkpoint_tick_latency's keys, in the table's order
+
+
+def checkpoint_rounds(specs: list[str], ticks: int, repeats: int) -> dict[str, dict]:
+    """Each spec ("DIR [--policy.x=y ...]") timed ``repeats`` times, the specs taking turns so that the machine's
+    drift reaches them alike: {spec: {"checkpoint", "overrides", "rounds": [{figure: ms}, ...]}}."""
+    rows = {}
+    for spec in specs:
+        checkpoint, *overrides = shlex.split(spec)
+        if not (Path(checkpoint) / "config.json").is_file():
+            raise FileNotFoundError(f"--checkpoint {spec!r}: {checkpoint} holds no config.json")
+        rows[spec] = {"checkpoint": checkpoint, "overrides": overrides, "rounds": []}
+    for _ in range(repeats):
+        for row in rows.values():
+            measured = checkpoint_tick_latency(Path(row["checkpoint"]), row["overrides"], ticks)
+            row["rounds"].append({k: measured[k] for k in (*CHECKPOINT_FIGURES, "max", "rest_mean", "rest_p99")})
+    return rows
+
+
+def checkpoint_table(rows: dict[str, dict]) -> str:
+    """Markdown: one row per spec, each figure as its min – max over the rounds."""
+
+    def span(row: dict, key: str) -> str:
+        values = [r[key] for r in row["rounds"]]
+        low, high = min(values), max(values)
+        return f"{low:.1f}" if round(low, 1) == round(high, 1) else f"{low:.1f} – {high:.1f}"
+
+    lines = ["| checkpoint | overrides | mean tick (ms) | encoder mean (ms) | p99 tick (ms) |", "|---|---|---|---|---|"]
+    for row in rows.values():
+        parts = Path(row["checkpoint"]).parts  # <run>/checkpoints/<step>/pretrained_model names itself by run and step
+        name = f"{parts[-4]} @ {parts[-2]}" if len(parts) >= 4 and parts[-3] == "checkpoints" else row["checkpoint"]
+        figures = " | ".join(span(row, k) for k in CHECKPOINT_FIGURES)
+        lines.append(f"| {name} | {' '.join(row['overrides']) or '–'} | {figures} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--obs", choices=sorted(INPUTS), default="state", help="state or image Push-T's inputs")
@@ -122,8 +167,22 @@ def main() -> None:
         action="store_true",
         help="add TDP with --policy.compile_model=true (its compile time is reported, not timed)",
     )
+    parser.add_argument(
+        "--checkpoint",
+        action="append",
+        help='a trained checkpoint to time instead: "DIR [--policy.x=y ...]" (repeatable; one thread)',
+    )
+    parser.add_argument("--repeats", type=int, default=1, help="rounds over the --checkpoint list")
     parser.add_argument("--out", type=Path, default=Path("outputs/benchmarks/latency.json"))
     args = parser.parse_args()
+    if args.checkpoint:
+        rows = checkpoint_rounds(args.checkpoint, args.ticks, args.repeats)
+        print(checkpoint_table(rows))
+        meta = {"machine": f"{platform.processor() or platform.machine()}, 1 thread", "torch": torch.__version__}
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({**meta, "date": time.strftime("%Y-%m-%d"), "checkpoints": rows}, indent=1))
+        print(f"\nwrote {args.out}")
+        return
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     all_widths = [tuple(int(w) for w in s.split(",")) for s in (args.widths or ["256,512,1024", "64,128,256"])]

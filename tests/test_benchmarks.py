@@ -1029,6 +1029,34 @@ SMOKE_POLICIES = ["tdp", "diffusion", "diffusion_ddpm100", "diffusion_n4"]
 
 
 @pytest.mark.e2e
+def test_latency_script_times_checkpoints_with_their_overrides_in_turns(tmp_path):
+    import torch
+
+    from lerobot_tdp import TDPPolicy
+
+    bench = _load_example("benchmark_latency")
+    checkpoint = tmp_path / "train" / "tdp_run" / "checkpoints" / "000010" / "pretrained_model"
+    TDPPolicy(small_config(IMAGE_FEATURES)).save_pretrained(checkpoint)
+    specs = [str(checkpoint), f"{checkpoint} --policy.inference_mode=open_loop_stream"]
+    threads = torch.get_num_threads()
+    try:
+        rows = bench.checkpoint_rounds(specs, ticks=16, repeats=2)
+    finally:
+        torch.set_num_threads(threads)  # checkpoint_tick_latency times one thread
+    closed, open_loop = rows[specs[0]], rows[specs[1]]
+    assert closed["overrides"] == [] and open_loop["overrides"] == ["--policy.inference_mode=open_loop_stream"]
+    for row in (closed, open_loop):
+        assert len(row["rounds"]) == 2
+        assert all(0 < r["encoder_mean"] < r["mean"] <= r["p99"] <= r["max"] for r in row["rounds"])
+    # the open-loop field encodes a frame at the boundary ticks only (2 of 16), the closed-loop one every tick
+    assert max(r["encoder_mean"] for r in open_loop["rounds"]) < min(r["encoder_mean"] for r in closed["rounds"])
+    table = bench.checkpoint_table(rows)
+    assert "| tdp_run @ 000010 | – |" in table
+    assert "| tdp_run @ 000010 | --policy.inference_mode=open_loop_stream |" in table
+    with pytest.raises(FileNotFoundError, match="holds no config.json"):
+        bench.checkpoint_rounds([str(tmp_path)], ticks=8, repeats=1)
+
+
 def test_benchmark_script_smoke_run(tmp_path):
     results_path = tmp_path / "pusht_smoke.json"
     results = run_benchmark_smoke(
