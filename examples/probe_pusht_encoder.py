@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from lerobot_tdp.benchmarks import ridge_r2
 from lerobot_tdp.dagger import PolicyDriver
 from lerobot_tdp.envs.pusht import PushTTask
 
@@ -50,32 +51,6 @@ def expert_frames(seeds: range) -> dict[str, np.ndarray]:
         "block": np.stack(blocks),
         "episode": np.array(episode),
     }
-
-
-ALPHAS = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
-
-
-def _ridge_fit_r2(x: np.ndarray, targets: np.ndarray, fit: np.ndarray, score: np.ndarray, alpha: float) -> float:
-    """R² on the ``score`` rows (pooled over the columns) of a ridge fitted on the ``fit`` rows of the
-    standardised features ``x`` (N, F + 1, the last column the intercept)."""
-    y_mean = targets[fit].mean(0)
-    gram = x[fit].T @ x[fit] + alpha * np.eye(x.shape[1])
-    weights = np.linalg.solve(gram, x[fit].T @ (targets[fit] - y_mean))  # (F + 1, T)
-    residual = targets[score] - y_mean - x[score] @ weights
-    return float(1 - (residual**2).sum() / ((targets[score] - y_mean) ** 2).sum())
-
-
-def ridge_r2(features: np.ndarray, targets: np.ndarray, train: np.ndarray) -> float:
-    """Held-out R² of a ridge regression from ``features`` (N, F) to ``targets`` (N, T) fitted on the ``train``
-    rows; its strength is chosen on the last quarter of the training rows (rows in episode order)."""
-    mean, std = features[train].mean(0), features[train].std(0) + 1e-6
-    x = np.concatenate([(features - mean) / std, np.ones((len(features), 1))], axis=1)  # (N, F + 1)
-    rows = np.flatnonzero(train)
-    inner = np.zeros(len(x), dtype=bool)
-    inner[rows[: int(0.75 * len(rows))]] = True
-    held = train & ~inner
-    alpha = max(ALPHAS, key=lambda a: _ridge_fit_r2(x, targets, inner, held, a))
-    return _ridge_fit_r2(x, targets, train, ~train, alpha)
 
 
 def camera_encoder(policy) -> torch.nn.Module:

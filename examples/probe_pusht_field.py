@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from lerobot_tdp.benchmarks import ridge_r2
 from lerobot_tdp.dagger import PolicyDriver
 from lerobot_tdp.envs.pusht import PushTTask
 from lerobot_tdp.tube import tube_width
@@ -82,11 +83,9 @@ def history_indices(first: np.ndarray, n_obs_steps: int) -> torch.Tensor:
     return torch.from_numpy(np.maximum(np.arange(len(first))[:, None] + offsets, start[:, None]))
 
 
-def ridge_r2(x: np.ndarray, y: np.ndarray, train: np.ndarray, alpha: float = 1e-3) -> float:
-    x = np.concatenate([x, np.ones((len(x), 1))], axis=1)
-    weights = np.linalg.solve(x[train].T @ x[train] + alpha * np.eye(x.shape[1]), x[train].T @ y[train])
-    residual = y[~train] - x[~train] @ weights
-    return float(1 - (residual**2).sum() / ((y[~train] - y[~train].mean(0)) ** 2).sum())
+# Weak penalties for the few proprioceptive inputs: two steps of the agent's position are nearly collinear, and the
+# motion is their small difference, which a penalty of 0.1 on standardised inputs already shrinks (R² 0.55 → 0.53).
+PROPRIO_ALPHAS = (1e-3, 1e-2, 0.1, 1.0)
 
 
 def probe(checkpoint: Path, steps: dict[str, np.ndarray]) -> dict:
@@ -118,7 +117,8 @@ def probe(checkpoint: Path, steps: dict[str, np.ndarray]) -> dict:
     states = data[STATE_KEY][history[now]].numpy().reshape(len(now), -1)  # (S, n_obs_steps · state_dim)
     proprio = np.concatenate([states, xi.numpy()], axis=1)
     xi_dot = (xi_next - xi) / config.stream_dtau  # (S, A)
-    return {"steps": len(now), **scores, "state_ridge_r2": ridge_r2(proprio, xi_dot.numpy(), train)}
+    ridge = ridge_r2(proprio, xi_dot.numpy(), train, alphas=PROPRIO_ALPHAS)
+    return {"steps": len(now), **scores, "state_ridge_r2": ridge}
 
 
 def field_scores(velocity, xi: torch.Tensor, xi_next: torch.Tensor, px_per_unit: torch.Tensor, config) -> dict:

@@ -374,6 +374,35 @@ def replicas_table(results: dict, replicas: dict[str, list[str]]) -> str:
     return "\n".join(lines)
 
 
+RIDGE_ALPHAS = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
+
+
+def _ridge_fit_r2(x: np.ndarray, targets: np.ndarray, fit: np.ndarray, score: np.ndarray, alpha: float) -> float:
+    """R² on the ``score`` rows (pooled over the columns) of a ridge fitted on the ``fit`` rows of the
+    standardised features ``x`` (N, F + 1, the last column the intercept)."""
+    y_mean = targets[fit].mean(0)
+    gram = x[fit].T @ x[fit] + alpha * np.eye(x.shape[1])
+    weights = np.linalg.solve(gram, x[fit].T @ (targets[fit] - y_mean))  # (F + 1, T)
+    residual = targets[score] - y_mean - x[score] @ weights
+    return float(1 - (residual**2).sum() / ((targets[score] - y_mean) ** 2).sum())
+
+
+def ridge_r2(
+    features: np.ndarray, targets: np.ndarray, train: np.ndarray, alphas: tuple[float, ...] = RIDGE_ALPHAS
+) -> float:
+    """Held-out R² of a ridge regression from ``features`` (N, F) to ``targets`` (N, T) fitted on the ``train``
+    rows (a linear probe of what the features hold); its strength is chosen among ``alphas`` on the last quarter
+    of the training rows (rows in episode order, so the choice is held out by episode too)."""
+    mean, std = features[train].mean(0), features[train].std(0) + 1e-6
+    x = np.concatenate([(features - mean) / std, np.ones((len(features), 1))], axis=1)  # (N, F + 1)
+    rows = np.flatnonzero(train)
+    inner = np.zeros(len(x), dtype=bool)
+    inner[rows[: int(0.75 * len(rows))]] = True
+    held = train & ~inner
+    alpha = max(alphas, key=lambda a: _ridge_fit_r2(x, targets, inner, held, a))
+    return _ridge_fit_r2(x, targets, train, ~train, alpha)
+
+
 def student_t_quantile(q: float, df: float) -> float:
     """The ``q`` quantile (0.5 < q < 1) of Student's t with ``df`` > 0 degrees of freedom (``df`` need not be an
     integer: Welch's is not), by bisection on the CDF integrated numerically (no SciPy in LeRobot's install)."""

@@ -1372,15 +1372,23 @@ def test_holding_still_under_the_kicks_moves_the_block_as_the_benchmarks_disturb
     assert moved > 5.0  # the kicks moved the block that the held agent never touched
 
 
-def test_the_encoder_probe_scores_features_that_hold_the_block_near_1_and_noise_near_0():
+def test_the_probes_ridge_scores_features_that_hold_the_block_near_1_and_noise_near_0():
+    from lerobot_tdp.benchmarks import ridge_r2
+
     probe = _load_example("probe_pusht_encoder")
     rng = np.random.default_rng(0)
     block = rng.uniform(0, 512, (400, 16))  # (N, 16) keypoints
     train = np.arange(400) < 280
     mixed = block @ rng.normal(size=(16, 64)) + rng.normal(0, 1e-3, (400, 64))  # (N, 64): a linear view of the block
-    assert probe.ridge_r2(mixed, block, train) > 0.99
+    assert ridge_r2(mixed, block, train) > 0.99
     noise = rng.normal(size=(400, 64))  # (N, 64): nothing of the block
-    assert -0.1 < probe.ridge_r2(noise, block, train) < 0.05
+    assert -0.1 < ridge_r2(noise, block, train) < 0.05
+    # two nearly collinear positions whose small difference is the target: only a weak penalty keeps it
+    position, motion = rng.normal(size=(400, 1)), rng.normal(size=(400, 1))
+    history = np.concatenate([position, position + 0.01 * motion], axis=1)  # (N, 2)
+    field_probe = _load_example("probe_pusht_field")
+    assert ridge_r2(history, motion, train, alphas=field_probe.PROPRIO_ALPHAS) > 0.99
+    assert ridge_r2(history, motion, train, alphas=(10.0,)) < 0.5
     import torch
 
     per_camera = torch.nn.ModuleList([torch.nn.Identity()])  # LeRobot DP's use_separate_rgb_encoder_per_camera
