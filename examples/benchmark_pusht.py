@@ -243,10 +243,14 @@ VARIANTS |= {seeded: replace(VARIANTS[name], run=seeded) for name, seeded in SEE
 # all: the warm start and the field alone led the 6k state tier disturbed, and the field fed the chunk-start
 # observation shows what the fresh one adds. The flags are the state tier's variants of the same names.
 IMAGE_WINNER_MODES = {
-    mode: VARIANTS[f"tdp_{mode}"].eval_args for mode in ("warm_start", "stream_only", "open_loop_stream", "n4")
+    mode: VARIANTS[f"tdp_{mode}"].eval_args
+    for mode in ("warm_start", "stream_only", "open_loop_stream", "n4", "ddim10", "candidates8")
 }
 # the best of them, the chunk-start observation held, with a boundary every 4 ticks: the kick is seen sooner
 IMAGE_WINNER_MODES["open_loop_stream_n4"] = [*IMAGE_WINNER_MODES["open_loop_stream"], *IMAGE_WINNER_MODES["n4"]]
+# ... the boundary init at DP's ten DDIM steps, the likeliest of 8 draws, and the trained weights instead of their EMA
+# (TDP acts with an EMA of its weights, LeRobot's DP has none: how much of the lead is the average?)
+IMAGE_WINNER_MODES["no_ema"] = ["--policy.use_ema=false"]
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 VARIANTS[GAIN_RUN] = Variant(GAIN_RUN)
 VARIANTS[STATE_HISTORY_RUN] = Variant(STATE_HISTORY_RUN)
