@@ -165,6 +165,13 @@ RUNS[STATE_HISTORY_RUN] = replace(
     RUNS[IMAGE_WINNER],
     train_args=[*RUNS[IMAGE_WINNER].train_args, "--policy.n_obs_steps=2", "--policy.n_image_obs_steps=1"],
 )
+# The winner's chunk head regressing 32 actions ahead instead of 16 (validation, its second training's seed): with the
+# 16, its encoder places the agent at R² 0.86 and the block at 0.50 (DP's 0.55). Where the agent goes over the
+# next 3 s depends more on the block than where it goes over the next 1.6 s (README, image Push-T).
+CHUNK_HORIZON_RUN = "tdp_n_obs1_chunk_loss_10_h32_seed1001"
+RUNS[CHUNK_HORIZON_RUN] = replace(
+    RUNS[IMAGE_WINNER], train_args=[*RUNS[IMAGE_WINNER].train_args, "--policy.chunk_prediction_horizon=32"]
+)
 DP_DDIM10 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10"]
 DP_DDIM2 = ["--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=2"]
 WARM = ["--policy.boundary_init=warm_start"]
@@ -254,6 +261,7 @@ IMAGE_WINNER_MODES["no_ema"] = ["--policy.use_ema=false"]
 VARIANTS |= {f"{IMAGE_WINNER}_{mode}": Variant(IMAGE_WINNER, flags) for mode, flags in IMAGE_WINNER_MODES.items()}
 VARIANTS[GAIN_RUN] = Variant(GAIN_RUN)
 VARIANTS[STATE_HISTORY_RUN] = Variant(STATE_HISTORY_RUN)
+VARIANTS[CHUNK_HORIZON_RUN] = Variant(CHUNK_HORIZON_RUN)
 DEFAULT = [
     "tdp",
     "tdp_ddim10",
@@ -386,7 +394,7 @@ COMPARISONS = [
     *[(f"{IMAGE_WINNER}_open_loop_stream_n4", f"{IMAGE_WINNER}_open_loop_stream", c) for c in ("clean", "disturbed")],
     *[
         (run, b, c)
-        for run in (GAIN_RUN, STATE_HISTORY_RUN)
+        for run in (GAIN_RUN, STATE_HISTORY_RUN, CHUNK_HORIZON_RUN)
         for b in (IMAGE_WINNER, SEED_REPLICAS[REPLICATED[1]])
         for c in ("clean", "disturbed")
     ],

@@ -133,6 +133,9 @@ class TDPConfig(PreTrainedConfig):
     # encoder. TDP's two losses look one action ahead only, which proprioception and the last action already
     # predict. Acting never calls the head; its weights are saved with the model.
     chunk_prediction_loss_weight: float = 0.0
+    # How many actions ahead that head regresses, a[now] … a[now + n − 1]; None: `horizon` (H_p). Further ahead, where
+    # the agent goes depends more on the scene (on Push-T, the block) and less on where the agent stands now.
+    chunk_prediction_horizon: int | None = None
     # Std of Gaussian noise added in training (not at inference) to the chosen dimensions of normalised state /
     # environment-state inputs, e.g. '{"observation.state": [3, 4, 5]}' for a hand velocity. A remedy for
     # copycat / causal confusion: proprioception that mirrors the previous action (a velocity that reflects the
@@ -310,6 +313,10 @@ class TDPConfig(PreTrainedConfig):
         if self.chunk_prediction_loss_weight < 0:
             raise TDPConfigError(
                 f"`chunk_prediction_loss_weight` must be >= 0, got {self.chunk_prediction_loss_weight}."
+            )
+        if self.chunk_prediction_horizon is not None and self.chunk_prediction_horizon < 1:
+            raise TDPConfigError(
+                f"`chunk_prediction_horizon` must be >= 1 or None (the horizon), got {self.chunk_prediction_horizon}."
             )
         if self.boundary_init not in BOUNDARY_INITS:
             raise TDPConfigError(f"`boundary_init` must be one of {BOUNDARY_INITS}, got {self.boundary_init!r}.")
@@ -579,10 +586,15 @@ class TDPConfig(PreTrainedConfig):
     def action_delta_indices(self) -> list:
         # The sample's frame is "now", the tick a streaming pair stands for. The diffusion target is a[now];
         # the streaming target on the segment that ends at now needs a[now - 1] and a[now] only. The auxiliary
-        # chunk loss adds a[now + 1] … a[now + H_p - 1].
+        # chunk loss adds a[now + 1] … a[now + chunk_horizon - 1].
         if self.chunk_prediction_loss_weight > 0:
-            return list(range(-1, self.horizon))
+            return list(range(-1, self.chunk_horizon))
         return [-1, 0]
+
+    @property
+    def chunk_horizon(self) -> int:
+        """The actions the auxiliary chunk head regresses: ``chunk_prediction_horizon``, else ``horizon``."""
+        return self.horizon if self.chunk_prediction_horizon is None else self.chunk_prediction_horizon
 
     @property
     def reward_delta_indices(self) -> None:

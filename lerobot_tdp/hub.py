@@ -102,6 +102,7 @@ def build_model_card(
     settings = asdict(config)
     context["tdp"] = {name: settings[name] for name in TDP_CARD_FIELDS}
     context["tdp"]["down_dims"] = list(config.down_dims)
+    context["tdp"]["chunk_horizon"] = config.chunk_horizon
     context["has_tactile"] = bool(config.tactile_features)
     context["ema_weights"] = ema_weights
     context["policy_repo_id"] = config.repo_id

@@ -48,7 +48,7 @@ class TDPModel(nn.Module):
         )
         # Only with the auxiliary chunk loss, so that checkpoints without it keep their keys.
         self.chunk_head = (
-            nn.Linear(self.encoder.cond_dim, config.horizon * self.action_dim)
+            nn.Linear(self.encoder.cond_dim, config.chunk_horizon * self.action_dim)
             if config.chunk_prediction_loss_weight > 0
             else None
         )
@@ -201,9 +201,10 @@ class TDPModel(nn.Module):
         """L = L_diff + λ L_stream (+ λ_1 L_one_step once a ``teacher`` is given, + λ_c L_chunk with
         ``chunk_prediction_loss_weight``); L_stream reaches the encoder only with ``stream_loss_trains_encoder``.
         ``batch[ACTION]`` is (B, 2, A) = [a[now−1], a[now]] (``action_delta_indices`` = [−1, 0]), or with the chunk
-        loss (B, 1 + H_p, A) = [a[now−1], a[now], …, a[now+H_p−1]]; the observations are the history ending at "now"."""
+        loss (B, 1 + H_c, A) = [a[now−1], a[now], …, a[now+H_c−1]] (H_c = ``config.chunk_horizon``); the observations
+        are the history ending at "now"."""
         cond = self.encode(self.noisy_observations(batch))  # (B, D)
-        actions, action_is_pad = batch[ACTION], batch.get(ACTION_IS_PAD)  # (B, 2 or 1 + H_p, A), (B, ·)
+        actions, action_is_pad = batch[ACTION], batch.get(ACTION_IS_PAD)  # (B, 2 or 1 + H_c, A), (B, ·)
         loss_diffusion = self.diffusion_loss(actions[:, 1], cond)
         stream_cond = cond if self.config.stream_loss_trains_encoder else cond.detach()
         pair_is_pad = None if action_is_pad is None else action_is_pad[:, :2]
@@ -265,10 +266,10 @@ class TDPModel(nn.Module):
         return _masked_mean(per_sample, ~action_is_pad.any(dim=1))  # both knots inside the episode
 
     def chunk_prediction_loss(self, chunk: Tensor, cond: Tensor, chunk_is_pad: Tensor | None = None) -> Tensor:
-        """The auxiliary loss (not in the paper): a linear head reads the next H_p actions (B, H_p, A) from the
-        observation features, L_chunk = ‖W o + b − a[now : now + H_p]‖², actions past the episode's end masked out."""
-        predicted = self.chunk_head(cond).view(chunk.shape)  # (B, H_p, A)
-        per_action = (predicted - chunk).pow(2).mean(dim=-1)  # (B, H_p)
+        """The auxiliary loss (not in the paper): a linear head reads the next H_c actions (B, H_c, A) from the
+        observation features, L_chunk = ‖W o + b − a[now : now + H_c]‖², actions past the episode's end masked out."""
+        predicted = self.chunk_head(cond).view(chunk.shape)  # (B, H_c, A)
+        per_action = (predicted - chunk).pow(2).mean(dim=-1)  # (B, H_c)
         if chunk_is_pad is None:
             return per_action.mean()
         return _masked_mean(per_action, ~chunk_is_pad)

@@ -120,6 +120,11 @@ def test_the_chunk_loss_loads_the_next_horizon_actions_and_refuses_a_negative_we
     ]
     with pytest.raises(TDPConfigError, match="chunk_prediction_loss_weight"):
         small_config(chunk_prediction_loss_weight=-1.0)
+    further = small_config(horizon=6, n_action_steps=4, chunk_prediction_loss_weight=0.5, chunk_prediction_horizon=9)
+    assert further.chunk_horizon == 9 and further.action_delta_indices == list(range(-1, 9))
+    assert small_config(horizon=6, n_action_steps=4, chunk_prediction_horizon=9).action_delta_indices == [-1, 0]
+    with pytest.raises(TDPConfigError, match=r"`chunk_prediction_horizon` must be >= 1 or None .*got 0"):
+        small_config(chunk_prediction_loss_weight=0.5, chunk_prediction_horizon=0)
 
 
 def test_drop_input_features_removes_keys_and_names_a_typo():

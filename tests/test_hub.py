@@ -120,6 +120,8 @@ def test_card_names_the_auxiliary_chunk_loss_when_trained_with_it():
     card = str(build_model_card(small_config(STATE_FEATURES, chunk_prediction_loss_weight=0.5), "local/pusht"))
     assert "| weight 0.5, the next 16 actions |" in card
     assert "Auxiliary chunk loss" not in default_card
+    further = small_config(STATE_FEATURES, chunk_prediction_loss_weight=0.5, chunk_prediction_horizon=32)
+    assert "| weight 0.5, the next 32 actions |" in str(build_model_card(further, "local/pusht"))
 
 
 def test_card_names_tactile_channels_in_signed_log_when_set():

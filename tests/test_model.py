@@ -196,6 +196,19 @@ def test_the_chunk_loss_adds_a_head_on_the_encoder_and_leaves_the_two_tdp_losses
     assert missed == []  # the head and, through it, the encoder are trained
 
 
+def test_the_chunk_head_regresses_as_many_actions_as_its_own_horizon():
+    torch.manual_seed(0)
+    policy = TDPPolicy(small_config(STATE_FEATURES, chunk_prediction_loss_weight=1.0, chunk_prediction_horizon=24))
+    assert policy.model.chunk_head.out_features == 24 * 2
+    batch = _chunk_batch(policy.config)
+    assert batch["action"].shape == (4, 1 + 24, 2)
+    loss, info = policy(batch)
+    assert info["loss_chunk_prediction"] > 0 and torch.isfinite(loss)
+    wrong = {**batch, "action": batch["action"][:, :17], "action_is_pad": batch["action_is_pad"][:, :17]}
+    with pytest.raises(ValueError, match=r"'action' has shape \(4, 17, 2\), expected \(B, 25, 2\)"):
+        policy(wrong)  # a window of the horizon's 16 actions ahead
+
+
 def test_the_chunk_loss_masks_actions_past_the_episode_end():
     torch.manual_seed(0)
     policy = TDPPolicy(small_config(STATE_FEATURES, chunk_prediction_loss_weight=1.0))
