@@ -27,6 +27,7 @@ TDP_CARD_FIELDS = (
     "stream_loss_weight",
     "stream_loss_trains_encoder",
     "chunk_prediction_loss_weight",
+    "chunk_prediction_horizon",
     "stream_substeps",
     "inference_mode",
     "down_dims",
@@ -102,7 +103,6 @@ def build_model_card(
     settings = asdict(config)
     context["tdp"] = {name: settings[name] for name in TDP_CARD_FIELDS}
     context["tdp"]["down_dims"] = list(config.down_dims)
-    context["tdp"]["chunk_horizon"] = config.chunk_horizon
     context["has_tactile"] = bool(config.tactile_features)
     context["ema_weights"] = ema_weights
     context["policy_repo_id"] = config.repo_id
